@@ -1,0 +1,19 @@
+//! # ibo-core: the Bayesian-optimization core of `ibo`
+//!
+//! A Gaussian-process surrogate (zero mean on standardized outputs, Matern 1/2, 3/2, 5/2 or
+//! squared-exponential kernel with ARD lengthscales, hyperparameters by maximum marginal
+//! likelihood), the acquisition functions EI, log-EI, PI and UCB of Feith and Rueckert's eqs. 5-7,
+//! and an ask/tell [`Optimizer`] that never owns the loop.
+//!
+//! Data flow: [`Space`] (user units) -> unit cube -> [`gp`] -> [`acquisition`] evaluated on
+//! candidates from a [`sampler::CandidateSampler`] -> polished -> back to user units.
+
+pub mod error;
+pub mod normal;
+pub mod rng;
+pub mod sampler;
+pub mod space;
+
+pub use error::{Error, Result};
+pub use rng::Rng;
+pub use space::{Parameter, Space};
