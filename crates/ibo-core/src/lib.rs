@@ -9,6 +9,7 @@
 //! candidates from a [`sampler::CandidateSampler`] -> polished -> back to user units.
 
 pub mod error;
+pub mod functions;
 pub mod normal;
 pub mod rng;
 pub mod sampler;

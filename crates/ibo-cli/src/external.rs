@@ -1,0 +1,1 @@
+//! External objective (filled in by the external-objective work).
