@@ -1,1 +1,818 @@
-//! External objective (filled in by the external-objective work).
+//! An objective function run as an external command that speaks JSON lines.
+//!
+//! `ibo optimize --objective-cmd CMD` starts `sh -c CMD` once, with piped stdin and stdout. For
+//! each evaluation `ibo` writes one request line, a JSON object such as
+//! `{"x": [0.5, 1.25], "iteration": 3}` (`x` in user units, length = number of parameters; more
+//! fields may appear, so read it as an object and ignore what you do not know), and reads one
+//! answer line back: `{"y": <finite number>}` or `{"error": "message"}`. Logs belong on stderr,
+//! which `ibo` passes through to its own stderr and whose last lines it quotes in error messages.
+//! Closing the command's stdin asks it to exit; it gets about 2 s before it is killed.
+//!
+//! A minimal objective in Python:
+//!
+//! ```python
+//! import json, sys
+//! for line in sys.stdin:
+//!     x = json.loads(line)["x"]
+//!     print(json.dumps({"y": sum(v * v for v in x)}), flush=True)
+//! ```
+//!
+//! The command runs in its own process group so that a timeout can kill it together with any
+//! processes it started; in exchange, Ctrl-C in the terminal reaches only `ibo`, and the command
+//! sees end of file on its stdin instead.
+
+use std::collections::VecDeque;
+use std::fmt;
+use std::io::{BufRead, BufReader, Read, Write};
+use std::process::{Child, ChildStdin, Command, ExitStatus, Stdio};
+use std::sync::mpsc::{self, Receiver, RecvTimeoutError, TryRecvError};
+use std::sync::{Arc, Mutex};
+use std::thread::{self, JoinHandle};
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context};
+use serde_json::{Map, Value};
+
+/// How many of the command's last stderr lines are kept for error messages.
+const STDERR_TAIL_LINES: usize = 10;
+/// Longest stderr or answer line quoted in an error message, in characters.
+const QUOTE_CHARS: usize = 300;
+/// How long the command may take to exit after its stdin is closed.
+const EXIT_GRACE: Duration = Duration::from_secs(2);
+/// How long to wait for an exit status once the command has closed its stdout.
+const EXIT_STATUS_WAIT: Duration = Duration::from_secs(1);
+
+/// Why an evaluation by the external command failed.
+///
+/// [`Reported`](ExternalError::Reported) and [`NonFinite`](ExternalError::NonFinite) concern one
+/// point only: the command answered in step and can evaluate the next point. Every other variant
+/// ends the command (see [`ends_objective`](ExternalError::ends_objective)); later calls to
+/// [`ExternalObjective::evaluate`] return the same error again without talking to it.
+#[derive(Debug, Clone)]
+pub enum ExternalError {
+    /// The command closed its stdout (normally: exited) before answering. `status` is `None` if
+    /// it closed stdout but was still running a second later (it has then been killed).
+    /// `stderr_tail` holds its last stderr lines, oldest first.
+    Exited { status: Option<ExitStatus>, stderr_tail: Vec<String> },
+    /// No answer line within the timeout, in seconds. The command has been killed.
+    Timeout { seconds: f64 },
+    /// The answer `line` is not a valid answer, for `reason`. The command has been killed, since
+    /// its later lines could no longer be matched to requests.
+    Garbage { line: String, reason: String },
+    /// The command answered `{"error": message}` for this point.
+    Reported(String),
+    /// The command answered a value that is not a finite number (NaN, +-infinity).
+    NonFinite(f64),
+    /// Writing the request or reading the answer failed at the operating-system level.
+    Io(String),
+}
+
+impl ExternalError {
+    /// Whether this error leaves the objective unusable (every variant except `Reported` and
+    /// `NonFinite`).
+    pub fn ends_objective(&self) -> bool {
+        !matches!(self, ExternalError::Reported(_) | ExternalError::NonFinite(_))
+    }
+}
+
+const ANSWER_FORMAT: &str =
+    "it must print exactly one line per request, {\"y\": <finite number>} or \
+     {\"error\": \"message\"}, and send any other output to stderr";
+
+impl fmt::Display for ExternalError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ExternalError::Exited { status, stderr_tail } => {
+                match status {
+                    Some(status) => write!(
+                        f,
+                        "the objective command ended ({status}) before answering the request"
+                    )?,
+                    None => write!(
+                        f,
+                        "the objective command closed its stdout before answering the request \
+                         (it was killed)"
+                    )?,
+                }
+                if status.and_then(|s| s.code()) == Some(127) {
+                    write!(
+                        f,
+                        "; exit status 127 usually means the shell could not find the program, \
+                         so check the command and PATH"
+                    )?;
+                } else {
+                    write!(
+                        f,
+                        "; make it keep reading requests from stdin until end of file, and \
+                         check its stderr for the cause"
+                    )?;
+                }
+                if stderr_tail.is_empty() {
+                    write!(f, " (it wrote nothing to stderr)")
+                } else {
+                    write!(f, "; its last stderr lines were:")?;
+                    for line in stderr_tail {
+                        write!(f, "\n    {line}")?;
+                    }
+                    Ok(())
+                }
+            }
+            ExternalError::Timeout { seconds } => write!(
+                f,
+                "the objective command did not answer within {seconds} s and was stopped; raise \
+                 --objective-timeout, or check that it flushes stdout after each answer line \
+                 (in Python: print(..., flush=True))"
+            ),
+            ExternalError::Garbage { line, reason } => write!(
+                f,
+                "the objective command answered '{}', which is not a valid answer ({reason}); \
+                 {ANSWER_FORMAT}",
+                quote(line)
+            ),
+            ExternalError::Reported(message) => write!(
+                f,
+                "the objective command could not evaluate this point: {message}; fix the \
+                 objective, or narrow the bounds to points it can evaluate"
+            ),
+            ExternalError::NonFinite(value) => write!(
+                f,
+                "the objective command answered y = {value}, which is not a finite number; \
+                 answer a finite value, or {{\"error\": \"message\"}} for a point it cannot \
+                 evaluate"
+            ),
+            ExternalError::Io(message) => write!(
+                f,
+                "could not exchange a request with the objective command: {message}; check that \
+                 it keeps running and reads one request line at a time from stdin"
+            ),
+        }
+    }
+}
+
+impl std::error::Error for ExternalError {}
+
+/// Shortens `text` to [`QUOTE_CHARS`] characters for an error message.
+fn quote(text: &str) -> String {
+    let text = text.trim_end();
+    if text.chars().count() <= QUOTE_CHARS {
+        text.to_string()
+    } else {
+        let head: String = text.chars().take(QUOTE_CHARS).collect();
+        format!("{head}...")
+    }
+}
+
+/// One line from the command's stdout, or the read error that ended the stream.
+type StdoutLine = std::result::Result<String, String>;
+
+/// A running external objective command (see the module docs for the protocol).
+pub struct ExternalObjective {
+    command: String,
+    timeout: Duration,
+    child: Child,
+    /// `None` once closed.
+    stdin: Option<ChildStdin>,
+    /// Answer lines from the stdout reader thread; disconnected at end of file.
+    answers: Receiver<StdoutLine>,
+    stderr_tail: Arc<Mutex<VecDeque<String>>>,
+    stderr_thread: Option<JoinHandle<()>>,
+    /// Set once the objective is unusable; returned by every later `evaluate`.
+    failure: Option<ExternalError>,
+    /// Whether the child has been waited for (after which its pid must not be signalled).
+    reaped: bool,
+}
+
+impl ExternalObjective {
+    /// Starts `sh -c command`. `timeout` bounds the wait for each answer line and must be > 0.
+    ///
+    /// Starting succeeds even if the shell cannot find the program; that shows at the first
+    /// [`evaluate`](Self::evaluate) as [`ExternalError::Exited`] with status 127.
+    pub fn spawn(command: &str, timeout: Duration) -> anyhow::Result<Self> {
+        if command.trim().is_empty() {
+            bail!("the objective command is empty; pass a shell command to --objective-cmd");
+        }
+        if timeout.is_zero() {
+            bail!("the objective timeout must be positive; pass --objective-timeout 30 or similar");
+        }
+        let mut shell = Command::new("sh");
+        shell.arg("-c").arg(command).stdin(Stdio::piped()).stdout(Stdio::piped());
+        shell.stderr(Stdio::piped());
+        #[cfg(unix)]
+        {
+            use std::os::unix::process::CommandExt;
+            shell.process_group(0);
+        }
+        let mut child = shell.spawn().with_context(|| {
+            format!(
+                "could not start the objective command `sh -c {command}`; check that sh is on PATH"
+            )
+        })?;
+        let (Some(stdin), Some(stdout), Some(stderr)) =
+            (child.stdin.take(), child.stdout.take(), child.stderr.take())
+        else {
+            let _ = child.kill();
+            let _ = child.wait();
+            bail!("the objective command started without the requested pipes");
+        };
+
+        let (sender, answers) = mpsc::channel();
+        thread::Builder::new()
+            .name("objective-stdout".into())
+            .spawn(move || read_stdout(stdout, sender))
+            .context("could not start the thread that reads the objective's stdout")?;
+        let stderr_tail = Arc::new(Mutex::new(VecDeque::with_capacity(STDERR_TAIL_LINES)));
+        let tail = Arc::clone(&stderr_tail);
+        let stderr_thread = thread::Builder::new()
+            .name("objective-stderr".into())
+            .spawn(move || read_stderr(stderr, tail))
+            .context("could not start the thread that reads the objective's stderr")?;
+
+        Ok(Self {
+            command: command.to_string(),
+            timeout,
+            child,
+            stdin: Some(stdin),
+            answers,
+            stderr_tail,
+            stderr_thread: Some(stderr_thread),
+            failure: None,
+            reaped: false,
+        })
+    }
+
+    /// The shell command this objective runs.
+    pub fn command(&self) -> &str {
+        &self.command
+    }
+
+    /// Whether [`evaluate`](Self::evaluate) can still reach the command.
+    pub fn is_usable(&self) -> bool {
+        self.failure.is_none() && self.stdin.is_some()
+    }
+
+    /// Evaluates the objective at `x` (user units, one value per parameter).
+    ///
+    /// Writes `{"x": x, ..extra}` as one line (`x` overrides an `"x"` in `extra`) and waits up to
+    /// the timeout for one answer line. Returns `y`, a finite number.
+    ///
+    /// # Errors
+    /// See [`ExternalError`]. After an error for which
+    /// [`ends_objective`](ExternalError::ends_objective) is true, the command has been stopped
+    /// and every later call returns that same error.
+    pub fn evaluate(
+        &mut self,
+        x: &[f64],
+        extra: &Map<String, Value>,
+    ) -> Result<f64, ExternalError> {
+        if let Some(failure) = &self.failure {
+            return Err(failure.clone());
+        }
+        let result = self.exchange(x, extra);
+        if let Err(error) = &result {
+            if error.ends_objective() {
+                self.stop();
+                self.failure = Some(error.clone());
+            }
+        }
+        result
+    }
+
+    /// Closes the command's stdin and waits up to 2 s for it to exit.
+    ///
+    /// # Errors
+    /// If it exits unsuccessfully, or does not exit in time (it is then killed). Closing an
+    /// objective that already failed with an error that ended it returns `Ok(())`, since that
+    /// error was already reported.
+    pub fn close(mut self) -> anyhow::Result<()> {
+        if self.reaped {
+            return Ok(());
+        }
+        match self.shutdown() {
+            Some(status) if status.success() => Ok(()),
+            Some(status) => {
+                self.wait_for_stderr();
+                bail!(
+                    "the objective command `{}` ended with {status} after its input was closed; \
+                     its last stderr lines were:\n    {}",
+                    self.command,
+                    self.stderr_tail().join("\n    ")
+                )
+            }
+            None => bail!(
+                "the objective command `{}` did not exit within {} s after its input was closed \
+                 and was killed; make it exit when stdin reaches end of file",
+                self.command,
+                EXIT_GRACE.as_secs()
+            ),
+        }
+    }
+
+    /// The last stderr lines of the command (up to 10, oldest first).
+    pub fn stderr_tail(&self) -> Vec<String> {
+        match self.stderr_tail.lock() {
+            Ok(tail) => tail.iter().cloned().collect(),
+            Err(poisoned) => poisoned.into_inner().iter().cloned().collect(),
+        }
+    }
+
+    /// One request/answer exchange, without bookkeeping.
+    fn exchange(&mut self, x: &[f64], extra: &Map<String, Value>) -> Result<f64, ExternalError> {
+        // A line that arrived before the request can only be a stray one; reading it as the
+        // answer would attribute it to the wrong point.
+        match self.answers.try_recv() {
+            Ok(Ok(line)) => {
+                return Err(ExternalError::Garbage {
+                    line,
+                    reason: "it arrived before the request, as an extra line after an \
+                             earlier answer"
+                        .into(),
+                })
+            }
+            Ok(Err(message)) => return Err(ExternalError::Io(message)),
+            Err(TryRecvError::Disconnected) => return Err(self.exited()),
+            Err(TryRecvError::Empty) => {}
+        }
+
+        let mut request = extra.clone();
+        request.insert("x".into(), Value::from(x.to_vec()));
+        let mut line = Value::Object(request).to_string();
+        line.push('\n');
+        let Some(stdin) = self.stdin.as_mut() else {
+            return Err(ExternalError::Io("the objective was already closed".into()));
+        };
+        if let Err(error) = stdin.write_all(line.as_bytes()).and_then(|()| stdin.flush()) {
+            if error.kind() == std::io::ErrorKind::BrokenPipe {
+                return Err(self.exited());
+            }
+            return Err(ExternalError::Io(format!("writing the request failed: {error}")));
+        }
+
+        match self.answers.recv_timeout(self.timeout) {
+            Ok(Ok(answer)) => parse_answer(&answer),
+            Ok(Err(message)) => Err(ExternalError::Io(message)),
+            Err(RecvTimeoutError::Timeout) => {
+                Err(ExternalError::Timeout { seconds: self.timeout.as_secs_f64() })
+            }
+            Err(RecvTimeoutError::Disconnected) => Err(self.exited()),
+        }
+    }
+
+    /// The error for a command whose stdout ended: waits briefly for its exit status (killing
+    /// it if it is still running) and collects its stderr tail.
+    fn exited(&mut self) -> ExternalError {
+        let status = self.wait_with_grace(EXIT_STATUS_WAIT);
+        if status.is_none() {
+            self.kill();
+        }
+        self.wait_for_stderr();
+        ExternalError::Exited { status, stderr_tail: self.stderr_tail() }
+    }
+
+    /// Closes stdin, waits up to [`EXIT_GRACE`] and kills the command if it is still running.
+    /// Returns its exit status if it exited by itself.
+    fn shutdown(&mut self) -> Option<ExitStatus> {
+        self.stdin = None;
+        if self.reaped {
+            return None;
+        }
+        let status = self.wait_with_grace(EXIT_GRACE);
+        if status.is_none() {
+            self.kill();
+        }
+        status
+    }
+
+    /// Stops the command at once (after a failure that ends the objective).
+    fn stop(&mut self) {
+        self.stdin = None;
+        if !self.reaped {
+            self.kill();
+        }
+    }
+
+    /// Polls for the exit status for up to `grace`; reaps the child if it exited.
+    fn wait_with_grace(&mut self, grace: Duration) -> Option<ExitStatus> {
+        let deadline = Instant::now() + grace;
+        loop {
+            match self.child.try_wait() {
+                Ok(Some(status)) => {
+                    self.reaped = true;
+                    return Some(status);
+                }
+                Ok(None) if Instant::now() < deadline => thread::sleep(Duration::from_millis(10)),
+                _ => return None,
+            }
+        }
+    }
+
+    /// Kills the command's whole process group (the shell and whatever it started), then reaps
+    /// the shell. Only called while the shell is not yet reaped, so its pid is still ours.
+    fn kill(&mut self) {
+        #[cfg(unix)]
+        {
+            // The shell leads its own process group (see `spawn`), so -pid names that group.
+            let _ = Command::new("sh")
+                .arg("-c")
+                .arg(format!("kill -KILL -{} 2>/dev/null", self.child.id()))
+                .stdin(Stdio::null())
+                .stdout(Stdio::null())
+                .stderr(Stdio::null())
+                .status();
+        }
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+        self.reaped = true;
+    }
+
+    /// Gives the stderr thread up to 0.5 s to read what the (exited) command wrote last.
+    fn wait_for_stderr(&mut self) {
+        let deadline = Instant::now() + Duration::from_millis(500);
+        if let Some(handle) = &self.stderr_thread {
+            while !handle.is_finished() && Instant::now() < deadline {
+                thread::sleep(Duration::from_millis(5));
+            }
+            if handle.is_finished() {
+                if let Some(handle) = self.stderr_thread.take() {
+                    let _ = handle.join();
+                }
+            }
+        }
+    }
+}
+
+impl Drop for ExternalObjective {
+    fn drop(&mut self) {
+        self.shutdown();
+    }
+}
+
+/// Sends every stdout line (without its line ending) until end of file or a read error.
+fn read_stdout(stdout: impl Read, sender: mpsc::Sender<StdoutLine>) {
+    let mut reader = BufReader::new(stdout);
+    let mut buffer = Vec::new();
+    loop {
+        buffer.clear();
+        match reader.read_until(b'\n', &mut buffer) {
+            Ok(0) => return,
+            Ok(_) => {
+                let line =
+                    String::from_utf8_lossy(&buffer).trim_end_matches(['\n', '\r']).to_string();
+                if sender.send(Ok(line)).is_err() {
+                    return;
+                }
+            }
+            Err(error) => {
+                let _ = sender.send(Err(format!("reading the answer failed: {error}")));
+                return;
+            }
+        }
+    }
+}
+
+/// Passes stderr through to ours, line by line, keeping the last [`STDERR_TAIL_LINES`].
+fn read_stderr(stderr: impl Read, tail: Arc<Mutex<VecDeque<String>>>) {
+    let mut reader = BufReader::new(stderr);
+    let mut buffer = Vec::new();
+    loop {
+        buffer.clear();
+        match reader.read_until(b'\n', &mut buffer) {
+            Ok(0) | Err(_) => return,
+            Ok(_) => {
+                let line =
+                    String::from_utf8_lossy(&buffer).trim_end_matches(['\n', '\r']).to_string();
+                eprintln!("{line}");
+                let mut tail = match tail.lock() {
+                    Ok(tail) => tail,
+                    Err(poisoned) => poisoned.into_inner(),
+                };
+                if tail.len() == STDERR_TAIL_LINES {
+                    tail.pop_front();
+                }
+                tail.push_back(quote(&line));
+            }
+        }
+    }
+}
+
+/// Parses one answer line: `{"y": <finite number>}` or `{"error": <message>}`.
+fn parse_answer(line: &str) -> Result<f64, ExternalError> {
+    let garbage = |reason: String| ExternalError::Garbage { line: line.to_string(), reason };
+    let value: Value = match serde_json::from_str(line) {
+        Ok(value) => value,
+        Err(error) => {
+            // Python's json.dumps writes NaN and Infinity, which are not JSON; name them.
+            if let Some(non_finite) = non_finite_y(line) {
+                return Err(ExternalError::NonFinite(non_finite));
+            }
+            return Err(garbage(format!("not JSON: {error}")));
+        }
+    };
+    let Value::Object(answer) = value else {
+        return Err(garbage(format!("a JSON {}, not an object", json_kind(&value))));
+    };
+    if let Some(message) = answer.get("error") {
+        return Err(ExternalError::Reported(match message {
+            Value::String(text) => text.clone(),
+            other => other.to_string(),
+        }));
+    }
+    match answer.get("y") {
+        Some(Value::Number(number)) => match number.as_f64() {
+            Some(y) if y.is_finite() => Ok(y),
+            Some(y) => Err(ExternalError::NonFinite(y)),
+            None => Err(garbage(format!("y = {number} is not representable as a 64-bit float"))),
+        },
+        Some(other) => Err(garbage(format!("\"y\" is a JSON {}, not a number", json_kind(other)))),
+        None => Err(garbage("the object has neither \"y\" nor \"error\"".into())),
+    }
+}
+
+/// If `line` is an object whose `"y"` is one of the non-JSON tokens `NaN`, `Infinity`,
+/// `-Infinity`, that value.
+fn non_finite_y(line: &str) -> Option<f64> {
+    let tokens = [("-Infinity", f64::NEG_INFINITY), ("Infinity", f64::INFINITY), ("NaN", f64::NAN)];
+    let mut patched = line.to_string();
+    for (index, (token, _)) in tokens.iter().enumerate() {
+        patched = patched.replace(token, &format!("\"__ibo_non_finite_{index}__\""));
+    }
+    let Ok(Value::Object(answer)) = serde_json::from_str::<Value>(&patched) else {
+        return None;
+    };
+    let Some(Value::String(y)) = answer.get("y") else {
+        return None;
+    };
+    tokens
+        .iter()
+        .enumerate()
+        .find(|(index, _)| *y == format!("__ibo_non_finite_{index}__"))
+        .map(|(_, (_, value))| *value)
+}
+
+fn json_kind(value: &Value) -> &'static str {
+    match value {
+        Value::Null => "null",
+        Value::Bool(_) => "boolean",
+        Value::Number(_) => "number",
+        Value::String(_) => "string",
+        Value::Array(_) => "array",
+        Value::Object(_) => "object",
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::PathBuf;
+
+    /// A scratch directory for this test's scripts, removed on drop.
+    struct ScriptDir(PathBuf);
+
+    impl ScriptDir {
+        fn new(test: &str) -> Self {
+            let dir =
+                std::env::temp_dir().join(format!("ibo-external-{test}-{}", std::process::id()));
+            std::fs::create_dir_all(&dir).expect("create a temp dir for test scripts");
+            Self(dir)
+        }
+
+        /// Writes `source` as a Python script and returns the command that runs it.
+        fn python(&self, name: &str, source: &str) -> String {
+            let path = self.0.join(name);
+            std::fs::write(&path, source).expect("write a test script");
+            format!("python3 '{}'", path.display())
+        }
+    }
+
+    impl Drop for ScriptDir {
+        fn drop(&mut self) {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+
+    fn spawn(command: &str, timeout_seconds: f64) -> ExternalObjective {
+        match ExternalObjective::spawn(command, Duration::from_secs_f64(timeout_seconds)) {
+            Ok(objective) => objective,
+            Err(error) => panic!("spawning {command}: {error:#}"),
+        }
+    }
+
+    /// Reads requests, answers sum(x_i^2) + offset (offset from an optional request field).
+    const SUM_OF_SQUARES: &str = r#"
+import json, sys
+for line in sys.stdin:
+    request = json.loads(line)
+    y = sum(v * v for v in request["x"]) + request.get("offset", 0)
+    print(json.dumps({"y": y}), flush=True)
+"#;
+
+    #[test]
+    fn good_objective_answers_every_point() {
+        let dir = ScriptDir::new("good");
+        let mut objective = spawn(&dir.python("good.py", SUM_OF_SQUARES), 5.0);
+        let none = Map::new();
+        // Expected values: sum of squares by hand.
+        for (x, expected) in [
+            (vec![0.0, 0.0], 0.0),
+            (vec![1.0, 2.0], 5.0),
+            (vec![-1.5, 0.5, 3.0], 11.5),
+            (vec![0.1], 0.010000000000000002),
+        ] {
+            match objective.evaluate(&x, &none) {
+                Ok(y) => {
+                    assert!((y - expected).abs() < 1e-12, "f({x:?}) = {y}, expected {expected}")
+                }
+                Err(error) => panic!("f({x:?}) failed: {error}"),
+            }
+        }
+        let mut extra = Map::new();
+        extra.insert("offset".into(), Value::from(10));
+        extra.insert("x".into(), Value::from("overridden"));
+        match objective.evaluate(&[1.0, 1.0], &extra) {
+            Ok(y) => assert!((y - 12.0).abs() < 1e-12, "with offset 10: {y}"),
+            Err(error) => panic!("evaluate with extra fields failed: {error}"),
+        }
+        assert!(objective.is_usable());
+        if let Err(error) = objective.close() {
+            panic!("closing a well-behaved objective failed: {error:#}");
+        }
+    }
+
+    #[test]
+    fn reported_error_keeps_objective_usable() {
+        let dir = ScriptDir::new("reported");
+        let script = r#"
+import json, sys
+for line in sys.stdin:
+    x = json.loads(line)["x"]
+    if x[0] < 0:
+        print(json.dumps({"error": "simulation diverged"}), flush=True)
+    else:
+        print(json.dumps({"y": x[0]}), flush=True)
+"#;
+        let mut objective = spawn(&dir.python("reported.py", script), 5.0);
+        let none = Map::new();
+        match objective.evaluate(&[-1.0], &none) {
+            Err(ExternalError::Reported(message)) => assert_eq!(message, "simulation diverged"),
+            other => panic!("expected Reported, got {other:?}"),
+        }
+        match objective.evaluate(&[2.5], &none) {
+            Ok(y) => assert!((y - 2.5).abs() < 1e-12),
+            other => panic!("expected 2.5 after a reported error, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn exit_before_answering_is_reported_with_stderr() {
+        let dir = ScriptDir::new("exits");
+        let script = r#"
+import sys
+sys.stdin.readline()
+print("giving up: no licence", file=sys.stderr, flush=True)
+sys.exit(3)
+"#;
+        let mut objective = spawn(&dir.python("exits.py", script), 5.0);
+        let none = Map::new();
+        match objective.evaluate(&[1.0], &none) {
+            Err(ExternalError::Exited { status: Some(status), stderr_tail }) => {
+                assert_eq!(status.code(), Some(3));
+                assert_eq!(stderr_tail, vec!["giving up: no licence".to_string()]);
+            }
+            other => panic!("expected Exited with status 3, got {other:?}"),
+        }
+        assert!(!objective.is_usable());
+        assert!(matches!(objective.evaluate(&[1.0], &none), Err(ExternalError::Exited { .. })));
+        assert!(objective.close().is_ok(), "close after a reported exit is not a second error");
+    }
+
+    #[test]
+    fn missing_program_exits_with_127() {
+        let mut objective = spawn("ibo-no-such-program-for-tests", 5.0);
+        match objective.evaluate(&[1.0], &Map::new()) {
+            Err(error @ ExternalError::Exited { status: Some(status), .. }) => {
+                assert_eq!(status.code(), Some(127));
+                assert!(error.to_string().contains("PATH"), "{error}");
+            }
+            other => panic!("expected Exited with status 127, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn hanging_objective_times_out_and_stays_failed() {
+        let dir = ScriptDir::new("hangs");
+        let script = r#"
+import sys, time
+sys.stdin.readline()
+time.sleep(60)
+"#;
+        let mut objective = spawn(&dir.python("hangs.py", script), 1.0);
+        let none = Map::new();
+        let started = Instant::now();
+        match objective.evaluate(&[1.0], &none) {
+            Err(error @ ExternalError::Timeout { .. }) => {
+                assert!(error.to_string().contains("--objective-timeout"), "{error}");
+                if let ExternalError::Timeout { seconds } = error {
+                    assert!((seconds - 1.0).abs() < 1e-12);
+                }
+            }
+            other => panic!("expected Timeout, got {other:?}"),
+        }
+        // The second call must not wait again, nor see anything from the killed command.
+        match objective.evaluate(&[2.0], &none) {
+            Err(ExternalError::Timeout { .. }) => {}
+            other => panic!("expected the stored Timeout, got {other:?}"),
+        }
+        let elapsed = started.elapsed();
+        assert!(elapsed < Duration::from_secs(3), "took {elapsed:?}");
+    }
+
+    #[test]
+    fn garbage_answers_are_rejected() {
+        let dir = ScriptDir::new("garbage");
+        let cases = [
+            ("text.py", r#"print("loading model...")"#, "not JSON"),
+            ("string.py", r#"print('{"y": "3.5"}')"#, "string"),
+            ("null.py", r#"print('{"y": null}')"#, "null"),
+            ("array.py", r#"print('[1.5]')"#, "array"),
+            ("nokey.py", r#"print('{"value": 1.5}')"#, "neither"),
+            ("overflow.py", r#"print('{"y": 1e400}')"#, "not JSON"),
+        ];
+        for (name, answer, reason_part) in cases {
+            let source = format!(
+                "import sys\nfor line in sys.stdin:\n    {answer}\n    sys.stdout.flush()\n"
+            );
+            let mut objective = spawn(&dir.python(name, &source), 5.0);
+            match objective.evaluate(&[1.0], &Map::new()) {
+                Err(ExternalError::Garbage { reason, .. }) => {
+                    assert!(reason.contains(reason_part), "{name}: reason '{reason}'")
+                }
+                other => panic!("{name}: expected Garbage, got {other:?}"),
+            }
+            assert!(!objective.is_usable(), "{name}: garbage must end the objective");
+        }
+    }
+
+    #[test]
+    fn non_finite_answers_are_rejected() {
+        let dir = ScriptDir::new("nonfinite");
+        // Python's json.dumps writes the non-JSON tokens NaN, Infinity and -Infinity.
+        let script = r#"
+import json, sys
+for line in sys.stdin:
+    x = json.loads(line)["x"]
+    y = [float("nan"), float("inf"), -float("inf"), 7.0][int(x[0])]
+    print(json.dumps({"y": y}), flush=True)
+"#;
+        let mut objective = spawn(&dir.python("nonfinite.py", script), 5.0);
+        let none = Map::new();
+        match objective.evaluate(&[0.0], &none) {
+            Err(ExternalError::NonFinite(y)) => assert!(y.is_nan()),
+            other => panic!("expected NonFinite(NaN), got {other:?}"),
+        }
+        match objective.evaluate(&[1.0], &none) {
+            Err(ExternalError::NonFinite(y)) => assert!(y.is_infinite() && y > 0.0),
+            other => panic!("expected NonFinite(inf), got {other:?}"),
+        }
+        match objective.evaluate(&[2.0], &none) {
+            Err(ExternalError::NonFinite(y)) => assert!(y.is_infinite() && y < 0.0),
+            other => panic!("expected NonFinite(-inf), got {other:?}"),
+        }
+        // The protocol stayed in step, so the next point is evaluated normally.
+        match objective.evaluate(&[3.0], &none) {
+            Ok(y) => assert!((y - 7.0).abs() < 1e-12),
+            other => panic!("expected 7 after non-finite answers, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn close_reports_an_objective_that_ignores_end_of_input() {
+        let dir = ScriptDir::new("stubborn");
+        let script = "import time\ntime.sleep(60)\n";
+        let objective = spawn(&dir.python("stubborn.py", script), 5.0);
+        let started = Instant::now();
+        match objective.close() {
+            Err(error) => assert!(error.to_string().contains("did not exit"), "{error}"),
+            Ok(()) => panic!("closing a command that ignores stdin should report it"),
+        }
+        assert!(started.elapsed() < Duration::from_secs(4));
+    }
+
+    #[test]
+    fn spawn_rejects_bad_settings() {
+        assert!(ExternalObjective::spawn("  ", Duration::from_secs(1)).is_err());
+        assert!(ExternalObjective::spawn("cat", Duration::ZERO).is_err());
+    }
+
+    #[test]
+    fn parse_answer_cases() {
+        // Each expected value is the literal in the answer line.
+        assert!(matches!(parse_answer(r#"{"y": -2.5}"#), Ok(y) if (y + 2.5).abs() < 1e-15));
+        assert!(
+            matches!(parse_answer(r#"{"y": 3, "note": "ok"}"#), Ok(y) if (y - 3.0).abs() < 1e-15)
+        );
+        assert!(
+            matches!(parse_answer(r#"{"error": 42}"#), Err(ExternalError::Reported(m)) if m == "42")
+        );
+        assert!(matches!(parse_answer(""), Err(ExternalError::Garbage { .. })));
+        assert!(matches!(parse_answer(r#"{"y": "NaN"}"#), Err(ExternalError::Garbage { .. })));
+    }
+}

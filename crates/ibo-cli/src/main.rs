@@ -1,7 +1,36 @@
-//! `ibo`: the front door. `main` only parses arguments, runs, and prints errors.
+//! `ibo`: the front door. `main` only parses arguments, runs the command, and prints errors.
 
+mod bench;
 mod external;
+mod optimize;
+
+use clap::{Parser, Subcommand};
+
+/// Interactive Bayesian optimization: a GP surrogate with EI/PI/UCB and the paper's
+/// Preference Expected Improvement, driven from the terminal or the browser.
+#[derive(Parser)]
+#[command(name = "ibo", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Optimize a benchmark function or an external objective command.
+    Optimize(optimize::OptimizeArgs),
+    /// Time one ask at several sizes and measure simple regret on benchmark functions.
+    Bench(bench::BenchArgs),
+}
 
 fn main() {
-    println!("ibo");
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Optimize(args) => optimize::run(args),
+        Command::Bench(args) => bench::run(args),
+    };
+    if let Err(error) = result {
+        eprintln!("error: {error:#}");
+        std::process::exit(1);
+    }
 }

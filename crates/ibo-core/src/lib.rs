@@ -8,13 +8,23 @@
 //! Data flow: [`Space`] (user units) -> unit cube -> [`gp`] -> [`acquisition`] evaluated on
 //! candidates from a [`sampler::CandidateSampler`] -> polished -> back to user units.
 
+pub mod acquisition;
 pub mod error;
+pub mod fit;
 pub mod functions;
+pub mod gp;
+pub mod kernel;
+pub mod lbfgs;
+pub mod linalg;
 pub mod normal;
+pub mod optimizer;
 pub mod rng;
 pub mod sampler;
 pub mod space;
 
+pub use acquisition::Acquisition;
 pub use error::{Error, Result};
+pub use kernel::{Hyperparameters, Kernel};
+pub use optimizer::{Direction, Observation, Optimizer, OptimizerConfig};
 pub use rng::Rng;
 pub use space::{Parameter, Space};

@@ -1,0 +1,145 @@
+//! `ibo bench`: the performance figures of the issue tracker's targets, printed, never asserted.
+//!
+//! 1. Time of one `ask()` (hyperparameter refit warm-started from the previous fit, plus
+//!    acquisition maximization, default settings) at n random observations in d dimensions,
+//!    median and p90 over repeated asks, on one thread.
+//! 2. Final simple regret after 100 evaluations (10 quasi-random + 90 BO) on benchmark
+//!    functions over several seeds.
+
+use anyhow::Result;
+use clap::Args;
+use ibo_core::functions::by_name;
+use ibo_core::{Direction, Optimizer, OptimizerConfig, Rng, Space};
+use std::time::Instant;
+
+#[derive(Args, Debug)]
+pub struct BenchArgs {
+    /// Timed asks per (n, d) cell.
+    #[arg(long, default_value_t = 10)]
+    pub repeats: usize,
+    /// Seeds per regret benchmark.
+    #[arg(long, default_value_t = 10)]
+    pub seeds: u64,
+    /// Evaluations per regret run.
+    #[arg(long, default_value_t = 100)]
+    pub budget: usize,
+    /// Only the ask-time table.
+    #[arg(long)]
+    pub skip_regret: bool,
+    /// Only the regret table.
+    #[arg(long)]
+    pub skip_timing: bool,
+}
+
+fn quantile(sorted: &[f64], q: f64) -> f64 {
+    let pos = q * (sorted.len() - 1) as f64;
+    let lo = pos.floor() as usize;
+    let hi = pos.ceil() as usize;
+    sorted[lo] + (pos - lo as f64) * (sorted[hi] - sorted[lo])
+}
+
+/// Median and p90 seconds of `repeats` asks at `n` observations in `d` dimensions: the
+/// optimizer is fed `n - repeats` random observations of Levy-d, asked once (the cold fit,
+/// not timed), then each timed ask follows one more told observation, as in a running loop.
+fn time_asks(n: usize, d: usize, repeats: usize) -> Result<(f64, f64)> {
+    let f = by_name("levy", Some(d))?;
+    let space = Space::from_bounds(&f.bounds())?;
+    let mut config = OptimizerConfig::new(space.clone());
+    config.direction = Direction::Minimize;
+    let mut opt = Optimizer::new(config)?;
+    let mut rng = Rng::seed_from_u64((n * 1000 + d) as u64);
+    let random_point = |rng: &mut Rng| -> Vec<f64> {
+        space.parameters().iter().map(|p| rng.uniform_range(p.lower, p.upper)).collect()
+    };
+    for _ in 0..n - repeats {
+        let x = random_point(&mut rng);
+        opt.tell(&x, f.value(&x))?;
+    }
+    opt.ask()?;
+    let mut times = Vec::with_capacity(repeats);
+    for _ in 0..repeats {
+        let x = random_point(&mut rng);
+        opt.tell(&x, f.value(&x))?;
+        let start = Instant::now();
+        opt.ask()?;
+        times.push(start.elapsed().as_secs_f64());
+    }
+    times.sort_by(f64::total_cmp);
+    Ok((quantile(&times, 0.5), quantile(&times, 0.9)))
+}
+
+/// Simple regret `f(best) - f*` after `budget` evaluations for one seed.
+fn regret(
+    name: &str,
+    dim: Option<usize>,
+    bounds: Option<(f64, f64)>,
+    budget: usize,
+    seed: u64,
+) -> Result<f64> {
+    let f = by_name(name, dim)?;
+    let space = match bounds {
+        Some((lo, hi)) => Space::from_bounds(&vec![(lo, hi); f.dim()])?,
+        None => Space::from_bounds(&f.bounds())?,
+    };
+    let mut config = OptimizerConfig::new(space);
+    config.direction = Direction::Minimize;
+    config.initial_points = 10;
+    config.seed = seed;
+    let mut opt = Optimizer::new(config)?;
+    for _ in 0..budget {
+        let x = opt.ask()?;
+        opt.tell(&x, f.value(&x))?;
+    }
+    Ok(opt.best().map(|o| o.y).unwrap_or(f64::INFINITY) - f.minimum())
+}
+
+pub fn run(args: BenchArgs) -> Result<()> {
+    println!("ibo bench (one thread; release build recommended: cargo run --release -p ibo-cli -- bench)");
+    if !args.skip_timing {
+        println!();
+        println!("One ask (warm-started refit + acquisition maximization, defaults), Levy-d data:");
+        println!("{:>6} {:>4} {:>12} {:>12}", "n", "d", "median ms", "p90 ms");
+        for &n in &[50usize, 100, 200, 500] {
+            for &d in &[2usize, 6, 15] {
+                let (median, p90) = time_asks(n, d, args.repeats.max(1))?;
+                println!("{n:>6} {d:>4} {:>12.2} {:>12.2}", median * 1e3, p90 * 1e3);
+            }
+        }
+    }
+    if !args.skip_regret {
+        println!();
+        println!(
+            "Simple regret after {} evaluations (10 initial + {} BO), {} seeds:",
+            args.budget,
+            args.budget.saturating_sub(10),
+            args.seeds
+        );
+        println!(
+            "{:<28} {:>12} {:>12} {:>12} {:>10}",
+            "function", "median", "mean", "worst", "seconds"
+        );
+        let cases: [(&str, &str, Option<usize>, Option<(f64, f64)>); 4] = [
+            ("branin", "branin", None, None),
+            ("hartmann6", "hartmann6", None, None),
+            ("ackley-10 on [-5,10]^10", "ackley", Some(10), Some((-5.0, 10.0))),
+            ("rosenbrock-15 on [-5,10]^15", "rosenbrock", Some(15), Some((-5.0, 10.0))),
+        ];
+        for (label, name, dim, bounds) in cases {
+            let start = Instant::now();
+            let mut regrets = Vec::new();
+            for seed in 0..args.seeds {
+                regrets.push(regret(name, dim, bounds, args.budget, seed)?);
+            }
+            regrets.sort_by(f64::total_cmp);
+            let mean = regrets.iter().sum::<f64>() / regrets.len() as f64;
+            println!(
+                "{label:<28} {:>12.3e} {:>12.3e} {:>12.3e} {:>10.1}",
+                quantile(&regrets, 0.5),
+                mean,
+                regrets[regrets.len() - 1],
+                start.elapsed().as_secs_f64()
+            );
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,205 @@
+//! Hyperparameter fitting by maximizing the log marginal likelihood (plus an optional
+//! dimension-scaled log-normal prior on the lengthscales) with L-BFGS in log space.
+
+use crate::error::{invalid, Result};
+use crate::gp::log_marginal_likelihood_with_gradient;
+use crate::kernel::{Hyperparameters, Kernel};
+use crate::lbfgs::{minimize, LbfgsOptions};
+use crate::rng::Rng;
+use serde::{Deserialize, Serialize};
+
+/// How hyperparameters are fitted. Bounds are in natural units: lengthscales in unit-cube
+/// coordinates, variances in standardized output units.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FitOptions {
+    /// Random restarts per fit, in addition to the warm start (or the default start on the
+    /// first fit).
+    pub restarts: usize,
+    /// L-BFGS iterations per start in a full fit.
+    pub max_iterations: usize,
+    /// L-BFGS iterations of a warm-started fit (from the previous fit's hyperparameters, no
+    /// restarts). Between two observations the optimum moves little, so a few steps track it.
+    pub warm_iterations: usize,
+    /// A full fit (default start, warm start and the random restarts, `max_iterations` each)
+    /// is made on the first fit and whenever the number of observations has grown by this
+    /// factor since the last full fit; other fits are warm-started.
+    pub full_fit_growth: f64,
+    pub lengthscale_bounds: (f64, f64),
+    pub signal_variance_bounds: (f64, f64),
+    /// The lower bound is the noise floor: it keeps `K` positive definite with duplicate points
+    /// and constant outputs.
+    pub noise_variance_bounds: (f64, f64),
+    /// Log-normal prior on each lengthscale with location `sqrt2 + ln(d)/2` and scale `sqrt3`
+    /// (Hvarfner, Hellsten and Nardi 2024, "Vanilla Bayesian optimization performs great in
+    /// high dimensions"). Off gives plain maximum likelihood.
+    pub lengthscale_prior: bool,
+}
+
+impl Default for FitOptions {
+    fn default() -> Self {
+        Self {
+            restarts: 2,
+            max_iterations: 50,
+            warm_iterations: 3,
+            full_fit_growth: 1.25,
+            lengthscale_bounds: (5e-3, 1e3),
+            signal_variance_bounds: (1e-2, 1e2),
+            noise_variance_bounds: (1e-6, 1.0),
+            lengthscale_prior: true,
+        }
+    }
+}
+
+impl FitOptions {
+    /// Checks that every bound is a finite, positive, non-empty interval.
+    pub fn validate(&self) -> Result<()> {
+        for (name, (lo, hi)) in [
+            ("lengthscale_bounds", self.lengthscale_bounds),
+            ("signal_variance_bounds", self.signal_variance_bounds),
+            ("noise_variance_bounds", self.noise_variance_bounds),
+        ] {
+            if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && lo < hi) {
+                return Err(invalid(
+                    name,
+                    format!("need 0 < lower < upper, finite; got ({lo}, {hi})"),
+                ));
+            }
+        }
+        if self.max_iterations == 0 || self.warm_iterations == 0 {
+            return Err(invalid(
+                "max_iterations",
+                "max_iterations and warm_iterations must be at least 1",
+            ));
+        }
+        if !(self.full_fit_growth.is_finite() && self.full_fit_growth >= 1.0) {
+            return Err(invalid("full_fit_growth", "must be a finite number >= 1"));
+        }
+        Ok(())
+    }
+
+    fn log_bounds(&self, dim: usize) -> Vec<(f64, f64)> {
+        let ln = |(a, b): (f64, f64)| (a.ln(), b.ln());
+        let mut b = vec![ln(self.lengthscale_bounds); dim];
+        b.push(ln(self.signal_variance_bounds));
+        b.push(ln(self.noise_variance_bounds));
+        b
+    }
+
+    fn prior_location(dim: usize) -> f64 {
+        std::f64::consts::SQRT_2 + 0.5 * (dim as f64).ln()
+    }
+
+    /// The default first start: prior-median lengthscales, unit signal, small noise.
+    pub fn default_start(&self, dim: usize) -> Hyperparameters {
+        let l = Self::prior_location(dim)
+            .exp()
+            .clamp(self.lengthscale_bounds.0, self.lengthscale_bounds.1);
+        Hyperparameters {
+            lengthscales: vec![l.min(1.0); dim],
+            signal_variance: 1.0f64
+                .clamp(self.signal_variance_bounds.0, self.signal_variance_bounds.1),
+            noise_variance: 1e-3f64
+                .clamp(self.noise_variance_bounds.0, self.noise_variance_bounds.1),
+        }
+    }
+}
+
+/// Log prior density (up to a constant) and its gradient in log space.
+fn log_prior(options: &FitOptions, theta: &[f64], dim: usize) -> (f64, Vec<f64>) {
+    let mut grad = vec![0.0; theta.len()];
+    if !options.lengthscale_prior {
+        return (0.0, grad);
+    }
+    let loc = FitOptions::prior_location(dim);
+    let var = 3.0;
+    let mut lp = 0.0;
+    for t in 0..dim {
+        let u = theta[t] - loc;
+        lp -= 0.5 * u * u / var;
+        grad[t] = -u / var;
+    }
+    (lp, grad)
+}
+
+/// The result of a fit.
+#[derive(Debug, Clone)]
+pub struct Fit {
+    pub hyperparameters: Hyperparameters,
+    /// Log marginal likelihood at the fitted hyperparameters (without the prior).
+    pub log_marginal_likelihood: f64,
+    /// Total marginal-likelihood evaluations spent.
+    pub evaluations: usize,
+}
+
+/// Maximizes the (penalized) log marginal likelihood. A full fit (`full`, or no warm start)
+/// starts from the default start, the warm start if any, and `options.restarts` random starts
+/// drawn from `rng`, each for `max_iterations`; otherwise only from `warm_start`, for
+/// `warm_iterations`.
+pub fn fit_hyperparameters(
+    kernel: Kernel,
+    inputs: &[f64],
+    targets: &[f64],
+    dim: usize,
+    warm_start: Option<&Hyperparameters>,
+    full: bool,
+    options: &FitOptions,
+    rng: &mut Rng,
+) -> Result<Fit> {
+    let n = targets.len().max(1) as f64;
+    let bounds = options.log_bounds(dim);
+    let objective = |theta: &[f64]| -> Option<(f64, Vec<f64>)> {
+        let hyper = Hyperparameters::from_log(theta);
+        let (lml, mut grad) =
+            log_marginal_likelihood_with_gradient(kernel, &hyper, inputs, targets, dim).ok()?;
+        let (lp, gp) = log_prior(options, theta, dim);
+        for (g, p) in grad.iter_mut().zip(&gp) {
+            *g = -(*g + p) / n;
+        }
+        Some((-(lml + lp) / n, grad))
+    };
+    let warm = warm_start.filter(|h| h.lengthscales.len() == dim).map(|h| h.to_log());
+    let full = full || warm.is_none();
+    let mut starts: Vec<Vec<f64>> = Vec::new();
+    if full {
+        starts.push(options.default_start(dim).to_log());
+    }
+    starts.extend(warm);
+    let restarts = if full { options.restarts } else { 0 };
+    for _ in 0..restarts {
+        let loc = FitOptions::prior_location(dim);
+        let mut theta: Vec<f64> = (0..dim).map(|_| loc + 3f64.sqrt() * rng.normal()).collect();
+        theta.push(rng.uniform_range(-1.0, 1.0) * std::f64::consts::LN_10);
+        theta.push(rng.uniform_range(-6.0, -1.0) * std::f64::consts::LN_10);
+        for (t, (lo, hi)) in theta.iter_mut().zip(&bounds) {
+            *t = t.clamp(*lo, *hi);
+        }
+        starts.push(theta);
+    }
+    let iterations = if full { options.max_iterations } else { options.warm_iterations };
+    let lbfgs = LbfgsOptions {
+        max_iterations: iterations,
+        max_evaluations: 3 * iterations,
+        gradient_tolerance: 1e-5,
+        value_tolerance: 1e-8,
+        memory: 8,
+    };
+    let mut best: Option<(f64, Vec<f64>)> = None;
+    let mut evaluations = 0;
+    for start in &starts {
+        let r = minimize(objective, start, &bounds, lbfgs);
+        evaluations += r.evaluations;
+        if r.value.is_finite() && best.as_ref().is_none_or(|(v, _)| r.value < *v) {
+            best = Some((r.value, r.x));
+        }
+    }
+    let (_, theta) = best.ok_or_else(|| crate::Error::Numerical {
+        stage: "hyperparameter fit",
+        detail: "the marginal likelihood could not be evaluated at any start (the covariance \
+                 matrix was never positive definite); raise the noise floor"
+            .into(),
+    })?;
+    let hyperparameters = Hyperparameters::from_log(&theta);
+    let (lml, _) =
+        log_marginal_likelihood_with_gradient(kernel, &hyperparameters, inputs, targets, dim)?;
+    Ok(Fit { hyperparameters, log_marginal_likelihood: lml, evaluations })
+}

@@ -1,0 +1,436 @@
+//! The ask/tell optimizer. It never owns the loop: callers ask for a point, evaluate it however
+//! they like (a benchmark function, a simulator, a robot, a human's edit), and tell the result.
+//!
+//! Points are in the user's units; values are in the objective's own sign, and the
+//! [`Direction`] says whether larger or smaller is better. Internally the GP sees the unit cube
+//! and standardized targets oriented so that larger is better.
+
+use crate::acquisition::{Acquisition, MIN_STD};
+use crate::error::{invalid, Error, Result};
+use crate::fit::{fit_hyperparameters, FitOptions};
+use crate::gp::GaussianProcess;
+use crate::kernel::{Hyperparameters, Kernel};
+use crate::lbfgs::{minimize, LbfgsOptions};
+use crate::rng::Rng;
+use crate::sampler::{kronecker_points, CandidateSampler, Kronecker};
+use crate::space::Space;
+use serde::{Deserialize, Serialize};
+use std::str::FromStr;
+
+/// Whether larger or smaller values are better.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Direction {
+    /// Returns `J(theta)` of environments and external objectives (the paper's convention).
+    #[default]
+    Maximize,
+    /// Benchmark functions, as they are published.
+    Minimize,
+}
+
+impl Direction {
+    /// `+1` for maximize, `-1` for minimize.
+    pub fn sign(self) -> f64 {
+        match self {
+            Direction::Maximize => 1.0,
+            Direction::Minimize => -1.0,
+        }
+    }
+
+    /// Whether `a` is strictly better than `b`.
+    pub fn better(self, a: f64, b: f64) -> bool {
+        self.sign() * a > self.sign() * b
+    }
+}
+
+impl FromStr for Direction {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "maximize" | "max" => Ok(Direction::Maximize),
+            "minimize" | "min" => Ok(Direction::Minimize),
+            _ => Err(Error::Unknown {
+                kind: "direction",
+                name: s.into(),
+                allowed: "maximize, minimize".into(),
+            }),
+        }
+    }
+}
+
+/// Everything that configures an [`Optimizer`]. Build with [`OptimizerConfig::new`], adjust the
+/// public fields, and [`Optimizer::new`] validates it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OptimizerConfig {
+    pub space: Space,
+    pub direction: Direction,
+    pub kernel: Kernel,
+    pub acquisition: Acquisition,
+    /// Quasi-random design points before the GP takes over (observations told without asking
+    /// count toward it).
+    pub initial_points: usize,
+    /// Candidates drawn per ask from the candidate sampler.
+    pub candidates: usize,
+    /// How many of the best candidates are polished by gradient ascent (0: pure sampling, the
+    /// paper's scheme).
+    pub polish_starts: usize,
+    /// L-BFGS iterations per polished candidate (0 also disables polishing).
+    pub polish_iterations: usize,
+    /// Hyperparameters are refitted when at least this many observations arrived since the last
+    /// fit; in between, new observations extend the Cholesky factor in `O(n^2)`.
+    pub refit_interval: usize,
+    pub fit: FitOptions,
+    pub seed: u64,
+}
+
+impl OptimizerConfig {
+    /// Defaults: maximize, Matern 3/2, log-EI, 10 initial points, 1024 candidates, 4 polished
+    /// for 20 iterations, refit on every new observation, seed 0.
+    pub fn new(space: Space) -> Self {
+        Self {
+            space,
+            direction: Direction::Maximize,
+            kernel: Kernel::Matern32,
+            acquisition: Acquisition::default(),
+            initial_points: 10,
+            candidates: 1024,
+            polish_starts: 4,
+            polish_iterations: 20,
+            refit_interval: 1,
+            fit: FitOptions::default(),
+            seed: 0,
+        }
+    }
+
+    /// Checks every setting; [`Optimizer::new`] calls it.
+    pub fn validate(&self) -> Result<()> {
+        self.acquisition.validate()?;
+        self.fit.validate()?;
+        if self.candidates == 0 {
+            return Err(invalid("candidates", "must be at least 1"));
+        }
+        if self.refit_interval == 0 {
+            return Err(invalid("refit_interval", "must be at least 1"));
+        }
+        Ok(())
+    }
+}
+
+/// One recorded evaluation, in user units and the objective's sign.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Observation {
+    pub x: Vec<f64>,
+    pub y: f64,
+}
+
+#[derive(Debug, Clone)]
+struct Model {
+    gp: GaussianProcess,
+    /// Observations included.
+    n: usize,
+    /// `t = sign (y - offset) / scale`.
+    offset: f64,
+    scale: f64,
+}
+
+/// The ask/tell Bayesian optimizer. Its whole state serializes (serde), RNG included; the GP
+/// itself is derived state, rebuilt on load exactly as it was built live, so that
+/// save -> load -> ask returns the identical point.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Optimizer {
+    config: OptimizerConfig,
+    observations: Vec<Observation>,
+    rng: Rng,
+    design_shift: Vec<f64>,
+    design_asked: usize,
+    hyperparameters: Option<Hyperparameters>,
+    /// Observations when the hyperparameters were last fitted.
+    fitted_at: usize,
+    /// Observations in the last full factorization; later ones were added incrementally.
+    factored_at: usize,
+    /// Observations at the last full (restarted) hyperparameter fit.
+    full_fit_at: usize,
+    #[serde(skip)]
+    model: Option<Model>,
+}
+
+/// Standardization `(offset, scale)` of values: mean and sample standard deviation, scale 1
+/// when the values are (numerically) constant.
+fn standardization(values: &[f64]) -> (f64, f64) {
+    let n = values.len() as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
+    let sd = var.sqrt();
+    let scale = if sd > 1e-12 * mean.abs().max(1.0) { sd } else { 1.0 };
+    (mean, scale)
+}
+
+impl Optimizer {
+    /// A fresh optimizer with no observations.
+    pub fn new(config: OptimizerConfig) -> Result<Self> {
+        config.validate()?;
+        let mut rng = Rng::seed_from_u64(config.seed);
+        let design_shift = (0..config.space.dim()).map(|_| rng.uniform()).collect();
+        Ok(Self {
+            config,
+            observations: Vec::new(),
+            rng,
+            design_shift,
+            design_asked: 0,
+            hyperparameters: None,
+            fitted_at: 0,
+            factored_at: 0,
+            full_fit_at: 0,
+            model: None,
+        })
+    }
+
+    pub fn config(&self) -> &OptimizerConfig {
+        &self.config
+    }
+
+    pub fn space(&self) -> &Space {
+        &self.config.space
+    }
+
+    pub fn observations(&self) -> &[Observation] {
+        &self.observations
+    }
+
+    /// The best observation so far in the configured direction (the first of equals).
+    pub fn best(&self) -> Option<&Observation> {
+        let dir = self.config.direction;
+        self.observations.iter().fold(None, |best: Option<&Observation>, o| match best {
+            Some(b) if !dir.better(o.y, b.y) => Some(b),
+            _ => Some(o),
+        })
+    }
+
+    /// The hyperparameters of the last fit (standardized units), if any.
+    pub fn hyperparameters(&self) -> Option<&Hyperparameters> {
+        self.hyperparameters.as_ref()
+    }
+
+    /// Whether the next ask comes from the initial design rather than the GP.
+    pub fn in_initial_design(&self) -> bool {
+        self.observations.len() < self.config.initial_points.max(1)
+    }
+
+    /// The next point to evaluate (user units), from the default quasi-random candidates.
+    pub fn ask(&mut self) -> Result<Vec<f64>> {
+        self.ask_with(&Kronecker)
+    }
+
+    /// The next point to evaluate (user units), maximizing the acquisition over candidates from
+    /// `sampler` (e.g. the PEI proposal distribution), polished inside `sampler.polish_box`.
+    pub fn ask_with(&mut self, sampler: &dyn CandidateSampler) -> Result<Vec<f64>> {
+        if self.in_initial_design() {
+            let u = kronecker_points(self.design_asked, 1, &self.design_shift);
+            self.design_asked += 1;
+            return Ok(self.config.space.from_unit(&u));
+        }
+        let n = self.observations.len();
+        let refit_due =
+            self.hyperparameters.is_none() || n - self.fitted_at >= self.config.refit_interval;
+        // Work on copies so that a numerical failure leaves the state exactly as it was.
+        let mut rng = self.rng.clone();
+        let mut full_fit_at = self.full_fit_at;
+        let (model, hyper, fitted) = if refit_due {
+            let (inputs, targets, offset, scale) = self.training_data(n);
+            let full = self.hyperparameters.is_none()
+                || n as f64 >= self.config.fit.full_fit_growth * self.full_fit_at as f64;
+            let fit = fit_hyperparameters(
+                self.config.kernel,
+                &inputs,
+                &targets,
+                self.config.space.dim(),
+                self.hyperparameters.as_ref(),
+                full,
+                &self.config.fit,
+                &mut rng,
+            )?;
+            if full {
+                full_fit_at = n;
+            }
+            let gp = GaussianProcess::new(
+                self.config.kernel,
+                fit.hyperparameters.clone(),
+                inputs,
+                targets,
+                self.config.space.dim(),
+            )?;
+            (Model { gp, n, offset, scale }, fit.hyperparameters, true)
+        } else {
+            let model = match self.model.take() {
+                Some(m) if m.n == n => m,
+                _ => self.rebuild_model()?,
+            };
+            let hyper = model.gp.hyperparameters().clone();
+            (model, hyper, false)
+        };
+        let unit = self.maximize_acquisition(&model, sampler, &mut rng);
+        // Commit.
+        self.rng = rng;
+        if fitted {
+            self.hyperparameters = Some(hyper);
+            self.fitted_at = n;
+            self.factored_at = n;
+            self.full_fit_at = full_fit_at;
+        }
+        self.model = Some(model);
+        Ok(self.config.space.from_unit(&unit))
+    }
+
+    /// Records an observation. `x` may be any point inside the bounds (asked or not); `y` must
+    /// be finite. On error nothing changes.
+    pub fn tell(&mut self, x: &[f64], y: f64) -> Result<()> {
+        self.config.space.check(x)?;
+        if !y.is_finite() {
+            return Err(Error::NonFiniteValue(y));
+        }
+        self.observations.push(Observation { x: x.to_vec(), y });
+        let n = self.observations.len();
+        // Keep the GP current in O(n^2) when the hyperparameters stay as they are.
+        if let Some(mut model) = self.model.take() {
+            if model.n + 1 == n {
+                let u = self.config.space.to_unit(x);
+                if model.gp.add(&u, 0.0).is_ok() {
+                    let (_, targets, offset, scale) = self.training_data(n);
+                    model.gp.set_targets(targets);
+                    model.n = n;
+                    model.offset = offset;
+                    model.scale = scale;
+                    self.model = Some(model);
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Posterior mean and standard deviation of the objective (user units and sign) at each
+    /// point of `points` (user units). Needs at least one observation and a fitted model (any
+    /// ask after the initial design fits one); before that, uses the default hyperparameters.
+    pub fn predict(&mut self, points: &[Vec<f64>]) -> Result<Vec<(f64, f64)>> {
+        for p in points {
+            self.config.space.check_finite(p)?;
+        }
+        if self.observations.is_empty() {
+            return Err(invalid("predict", "there are no observations yet; tell at least one"));
+        }
+        let model = match self.model.take() {
+            Some(m) if m.n == self.observations.len() => m,
+            _ => self.rebuild_model()?,
+        };
+        let flat: Vec<f64> = points.iter().flat_map(|p| self.config.space.to_unit(p)).collect();
+        let (means, vars) = model.gp.predict(&flat);
+        let sign = self.config.direction.sign();
+        let out = means
+            .iter()
+            .zip(&vars)
+            .map(|(m, v)| (model.offset + sign * model.scale * m, model.scale * v.sqrt()))
+            .collect();
+        self.model = Some(model);
+        Ok(out)
+    }
+
+    /// Unit-cube inputs and standardized, maximization-oriented targets of the first `n`
+    /// observations.
+    fn training_data(&self, n: usize) -> (Vec<f64>, Vec<f64>, f64, f64) {
+        let obs = &self.observations[..n];
+        let ys: Vec<f64> = obs.iter().map(|o| o.y).collect();
+        let (offset, scale) = standardization(&ys);
+        let sign = self.config.direction.sign();
+        let inputs = obs.iter().flat_map(|o| self.config.space.to_unit(&o.x)).collect();
+        let targets = ys.iter().map(|y| sign * (y - offset) / scale).collect();
+        (inputs, targets, offset, scale)
+    }
+
+    /// Rebuilds the GP exactly as the live path built it: a full factorization of the first
+    /// `factored_at` observations, then one incremental extension per later observation.
+    fn rebuild_model(&self) -> Result<Model> {
+        let n = self.observations.len();
+        let dim = self.config.space.dim();
+        let hyper =
+            self.hyperparameters.clone().unwrap_or_else(|| self.config.fit.default_start(dim));
+        let base = self.factored_at.min(n).max(1);
+        let (inputs, _, _, _) = self.training_data(base);
+        let mut gp = GaussianProcess::new(self.config.kernel, hyper, inputs, vec![0.0; base], dim)?;
+        for o in &self.observations[base..n] {
+            gp.add(&self.config.space.to_unit(&o.x), 0.0)?;
+        }
+        let (_, targets, offset, scale) = self.training_data(n);
+        gp.set_targets(targets);
+        Ok(Model { gp, n, offset, scale })
+    }
+
+    fn maximize_acquisition(
+        &self,
+        model: &Model,
+        sampler: &dyn CandidateSampler,
+        rng: &mut Rng,
+    ) -> Vec<f64> {
+        let dim = self.config.space.dim();
+        let acquisition = self.config.acquisition.for_polishing();
+        let best = (0..model.n)
+            .map(|i| {
+                self.config.direction.sign() * (self.observations[i].y - model.offset) / model.scale
+            })
+            .fold(f64::NEG_INFINITY, f64::max);
+        let count = self.config.candidates;
+        let candidates = sampler.sample(count, dim, rng);
+        let (means, vars) = model.gp.predict(&candidates);
+        let scores: Vec<f64> = means
+            .iter()
+            .zip(&vars)
+            .map(|(m, v)| {
+                let s = acquisition.value(*m, v.sqrt(), best);
+                if s.is_nan() {
+                    f64::NEG_INFINITY
+                } else {
+                    s
+                }
+            })
+            .collect();
+        let mut order: Vec<usize> = (0..count).collect();
+        order.sort_by(|&a, &b| scores[b].total_cmp(&scores[a]));
+        let mut best_point = candidates[order[0] * dim..(order[0] + 1) * dim].to_vec();
+        let mut best_score = scores[order[0]];
+        if self.config.polish_starts == 0 || self.config.polish_iterations == 0 {
+            return best_point;
+        }
+        let polish_box = sampler.polish_box(dim);
+        let options = LbfgsOptions {
+            max_iterations: self.config.polish_iterations,
+            max_evaluations: 2 * self.config.polish_iterations + 1,
+            gradient_tolerance: 1e-9,
+            value_tolerance: 1e-12,
+            memory: 6,
+        };
+        for &idx in order.iter().take(self.config.polish_starts) {
+            let start = &candidates[idx * dim..(idx + 1) * dim];
+            let objective = |u: &[f64]| {
+                let p = model.gp.predict_with_gradient(u);
+                let var = p.variance;
+                let (s, ds_dvar) = if var > MIN_STD * MIN_STD {
+                    let s = var.sqrt();
+                    (s, 0.5 / s)
+                } else {
+                    (MIN_STD, 0.0)
+                };
+                let (value, d_mean, d_std) = acquisition.value_and_gradient(p.mean, s, best);
+                let grad = (0..dim)
+                    .map(|t| {
+                        -(d_mean * p.mean_gradient[t] + d_std * ds_dvar * p.variance_gradient[t])
+                    })
+                    .collect();
+                Some((-value, grad))
+            };
+            let r = minimize(objective, start, &polish_box, options);
+            if -r.value > best_score {
+                best_score = -r.value;
+                best_point = r.x;
+            }
+        }
+        best_point
+    }
+}

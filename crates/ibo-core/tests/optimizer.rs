@@ -1,0 +1,122 @@
+//! The ask/tell optimizer end to end on benchmark functions, its persistence, and bad input.
+
+use ibo_core::functions::by_name;
+use ibo_core::{Direction, Error, Optimizer, OptimizerConfig, Space};
+
+fn config(function: &str, seed: u64) -> OptimizerConfig {
+    let f = by_name(function, None).unwrap();
+    let mut c = OptimizerConfig::new(Space::from_bounds(&f.bounds()).unwrap());
+    c.direction = Direction::Minimize;
+    c.seed = seed;
+    c.initial_points = 5;
+    c
+}
+
+fn run(opt: &mut Optimizer, function: &str, evaluations: usize) {
+    let f = by_name(function, None).unwrap();
+    for _ in 0..evaluations {
+        let x = opt.ask().unwrap();
+        opt.tell(&x, f.value(&x)).unwrap();
+    }
+}
+
+/// Branin's minimum is 0.397887 (Surjanovic and Bingham); 30 evaluations get within 0.05.
+#[test]
+fn finds_branin_minimum() {
+    let mut opt = Optimizer::new(config("branin", 1)).unwrap();
+    run(&mut opt, "branin", 30);
+    let best = opt.best().unwrap().y;
+    assert!(best - 0.397_887 < 0.05, "best {best}");
+}
+
+/// save -> load -> ask returns the identical point, in the initial design, right after a
+/// refit, and between refits (where the GP was extended incrementally).
+#[test]
+fn save_load_ask_is_identical() {
+    for (evaluations, refit_interval) in [(2, 1), (12, 1), (13, 4), (14, 4)] {
+        let mut c = config("hartmann3", 7);
+        c.refit_interval = refit_interval;
+        let mut opt = Optimizer::new(c).unwrap();
+        run(&mut opt, "hartmann3", evaluations);
+        let json = serde_json::to_string(&opt).unwrap();
+        let mut restored: Optimizer = serde_json::from_str(&json).unwrap();
+        let a = opt.ask().unwrap();
+        let b = restored.ask().unwrap();
+        assert_eq!(a, b, "after {evaluations} evaluations (refit every {refit_interval})");
+        // And they stay in step.
+        let f = by_name("hartmann3", None).unwrap();
+        opt.tell(&a, f.value(&a)).unwrap();
+        restored.tell(&b, f.value(&b)).unwrap();
+        assert_eq!(opt.ask().unwrap(), restored.ask().unwrap());
+    }
+}
+
+/// Between refits, a told observation extends the Cholesky factor instead of refactoring; the
+/// prediction equals the one of a model factored from scratch.
+#[test]
+fn incremental_update_matches_full_factorization() {
+    let mut c = config("hartmann3", 3);
+    c.refit_interval = 100;
+    let mut live = Optimizer::new(c).unwrap();
+    run(&mut live, "hartmann3", 8); // fits once at 5 observations, then extends
+    let json = serde_json::to_string(&live).unwrap();
+    let mut restored: Optimizer = serde_json::from_str(&json).unwrap();
+    let probe = vec![vec![0.2, 0.4, 0.6], vec![0.9, 0.1, 0.5]];
+    let a = live.predict(&probe).unwrap();
+    let b = restored.predict(&probe).unwrap();
+    for (p, q) in a.iter().zip(&b) {
+        assert!((p.0 - q.0).abs() < 1e-12 && (p.1 - q.1).abs() < 1e-12);
+    }
+}
+
+/// Each bad input is refused with its own error and changes nothing.
+#[test]
+fn bad_input_changes_nothing() {
+    let mut opt = Optimizer::new(config("branin", 2)).unwrap();
+    run(&mut opt, "branin", 6);
+    let before = serde_json::to_string(&opt).unwrap();
+    assert!(matches!(opt.tell(&[1.0, 2.0], f64::NAN), Err(Error::NonFiniteValue(_))));
+    assert!(matches!(opt.tell(&[1.0, 2.0], f64::INFINITY), Err(Error::NonFiniteValue(_))));
+    assert!(matches!(opt.tell(&[1.0], 3.0), Err(Error::DimensionMismatch { expected: 2, got: 1 })));
+    assert!(matches!(opt.tell(&[11.0, 2.0], 3.0), Err(Error::OutOfBounds { index: 0, .. })));
+    assert!(matches!(opt.tell(&[1.0, f64::NAN], 3.0), Err(Error::NonFinitePoint { index: 1, .. })));
+    assert_eq!(serde_json::to_string(&opt).unwrap(), before);
+    let mut c = config("branin", 2);
+    c.candidates = 0;
+    assert!(matches!(Optimizer::new(c), Err(Error::InvalidConfig { name: "candidates", .. })));
+}
+
+/// Duplicate points and all-equal values are valid: the noise floor keeps the factorization
+/// positive definite and asks keep returning points inside the bounds.
+#[test]
+fn duplicates_and_constant_values_work() {
+    let mut opt = Optimizer::new(config("branin", 4)).unwrap();
+    for _ in 0..8 {
+        opt.tell(&[1.0, 2.0], 5.0).unwrap();
+    }
+    opt.tell(&[3.0, 4.0], 5.0).unwrap();
+    for _ in 0..3 {
+        let x = opt.ask().unwrap();
+        assert!(opt.space().check(&x).is_ok());
+        opt.tell(&x, 5.0).unwrap();
+    }
+    let p = opt.predict(&[vec![1.0, 2.0]]).unwrap();
+    assert!((p[0].0 - 5.0).abs() < 1e-6);
+}
+
+/// Points told without asking (prior data, a human's edit) count: the best is tracked in the
+/// configured direction, and maximization flips the preference.
+#[test]
+fn tell_without_ask_and_direction() {
+    let space = Space::from_bounds(&[(0.0, 1.0)]).unwrap();
+    let mut max = Optimizer::new(OptimizerConfig::new(space.clone())).unwrap();
+    let mut c = OptimizerConfig::new(space);
+    c.direction = Direction::Minimize;
+    let mut min = Optimizer::new(c).unwrap();
+    for (x, y) in [(0.1, 1.0), (0.5, 3.0), (0.9, -2.0)] {
+        max.tell(&[x], y).unwrap();
+        min.tell(&[x], y).unwrap();
+    }
+    assert!((max.best().unwrap().y - 3.0).abs() < 1e-15);
+    assert!((min.best().unwrap().y + 2.0).abs() < 1e-15);
+}

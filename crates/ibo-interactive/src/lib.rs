@@ -1,0 +1,54 @@
+//! # ibo-interactive: the human side of Interactive Bayesian Optimization
+//!
+//! The components of Feith and Rueckert's Algorithm 1 that involve the decision maker (DM):
+//!
+//! * [`InteractionMetric`] ([`metric`]): at the start of each episode, ask the DM or not
+//!   (random, regular, improvement).
+//! * [`Query`] and [`DecisionMaker`] ([`decision_maker`]): what the DM is shown and who
+//!   answers; [`SimulatedDecisionMaker`] answers reproducibly from a known reference point.
+//! * [`Feedback`] ([`feedback`]): the DM's answer in user units, validated into an
+//!   [`Interaction`] (the point `x_user` to evaluate and the preference mask `u_p`).
+//! * [`Proposal`] ([`proposal`]): the PEI proposal distribution in the unit cube, updated from
+//!   an interaction by eqs. 8-13 and sampled exactly inside the bounds ([`truncated`]); it is a
+//!   [`ibo_core::sampler::CandidateSampler`], so the optimizer draws its acquisition candidates
+//!   from it.
+//! * [`Mode`]: which kinds of feedback an experiment uses.
+//!
+//! One interactive episode, as the loop runs it:
+//!
+//! ```
+//! use ibo_core::{Rng, Space};
+//! use ibo_interactive::*;
+//! # fn main() -> Result<()> {
+//! let space = Space::from_bounds(&[(-5.0, 5.0), (0.0, 1.0)])?;
+//! let mut proposal = Proposal::new(space.dim(), ProposalConfig::default())?;
+//! let mut metric = MetricConfig::Regular { every: 5 }.build()?;
+//! let mut dm = SimulatedDecisionMaker::builder(vec![1.0, 0.2]).seed(3).build(&space)?;
+//! let mut rng = Rng::seed_from_u64(0);
+//! let (episode, best_history) = (5, vec![0.1, 0.4, 0.4, 0.7, 0.7]);
+//! if metric.should_ask(episode, &best_history, &mut rng) {
+//!     let query = Query::new(episode, vec![-2.0, 0.9], 0.7, space.clone(), Mode::Mixture)?;
+//!     if let Some(interaction) = query.validate(&dm.query(&query))? {
+//!         // evaluate interaction.x_user(), tell the optimizer, then:
+//!         proposal.update(&space, &interaction)?;
+//!     }
+//! }
+//! assert_eq!(proposal.interactions(), 1);
+//! # Ok(())
+//! # }
+//! ```
+
+pub mod decision_maker;
+pub mod error;
+pub mod feedback;
+pub mod metric;
+pub mod mode;
+pub mod proposal;
+pub mod truncated;
+
+pub use decision_maker::{DecisionMaker, Query, SimulatedDecisionMaker};
+pub use error::{Error, Result};
+pub use feedback::{Feedback, FeedbackKind, Interaction};
+pub use metric::{InteractionMetric, Metric, MetricConfig};
+pub use mode::Mode;
+pub use proposal::{Proposal, ProposalConfig};

@@ -1,0 +1,397 @@
+//! Interaction metrics: at the start of each episode, should the decision maker be asked?
+//!
+//! The paper's three metrics (Interactive Bayesian Optimization section): random
+//! (epsilon-greedy), regular (every N episodes) and improvement (improvement rate over a window
+//! below a threshold). [`MetricConfig`] is their validated, serializable configuration and
+//! [`Metric`] the built metric, whose state serializes too.
+//!
+//! # How the loop calls a metric
+//!
+//! Once at the start of every episode that may be interactive, with `episode` the 0-based index
+//! of the episode about to run and `best_history[i]` the best return observed up to and
+//! including episode `i` (so normally `best_history.len() == episode`). A "not during the
+//! initial design" rule belongs to the loop: it simply does not call the metric before the
+//! design is complete. Calls must be made in the same order on replay (the random metric
+//! draws one number per call; the improvement metric remembers when it last asked).
+
+use crate::error::{invalid, Error, Result};
+use ibo_core::Rng;
+use serde::{Deserialize, Serialize};
+use std::str::FromStr;
+
+/// Default `epsilon` of the random metric: ask with probability 0.1.
+pub const DEFAULT_EPSILON: f64 = 0.9;
+/// Default period of the regular metric (paper, Fig. 2b: jumps "every 25 episodes").
+pub const DEFAULT_EVERY: usize = 25;
+/// Default window of the improvement metric (episodes).
+pub const DEFAULT_WINDOW: usize = 10;
+/// Default threshold of the improvement metric: relative improvement per episode (0.1 % per
+/// episode, i.e. about 1 % over the default window).
+pub const DEFAULT_THRESHOLD: f64 = 1e-3;
+/// Floor of the improvement metric's scale `max(|best_{t-W}|, MIN_SCALE)`, so that a best
+/// return of 0 does not divide by zero.
+pub const MIN_SCALE: f64 = 1e-12;
+
+/// Decides whether to query the decision maker at the start of an episode.
+pub trait InteractionMetric {
+    /// `episode`: 0-based index of the episode about to run. `best_history`: best-so-far return
+    /// after each completed episode (non-decreasing, return units). `rng`: the loop's stream for
+    /// the metric. Returns `true` to ask the decision maker in this episode.
+    fn should_ask(&mut self, episode: usize, best_history: &[f64], rng: &mut Rng) -> bool;
+}
+
+/// Epsilon-greedy: draw `u` uniform in `[0, 1)` and ask when `u > epsilon`, i.e. with
+/// probability `1 - epsilon` in every episode.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "RandomRaw")]
+pub struct RandomMetric {
+    epsilon: f64,
+}
+
+#[derive(Deserialize)]
+struct RandomRaw {
+    epsilon: f64,
+}
+
+impl TryFrom<RandomRaw> for RandomMetric {
+    type Error = Error;
+    fn try_from(raw: RandomRaw) -> Result<Self> {
+        Self::new(raw.epsilon)
+    }
+}
+
+impl RandomMetric {
+    /// `epsilon` must lie in `[0, 1]` (1 never asks, 0 asks almost always).
+    pub fn new(epsilon: f64) -> Result<Self> {
+        if !(0.0..=1.0).contains(&epsilon) {
+            return Err(invalid(
+                "epsilon",
+                format!(
+                    "{epsilon} must lie in [0, 1]; the decision maker is asked with \
+                         probability 1 - epsilon, e.g. 0.9 asks in one episode in ten"
+                ),
+            ));
+        }
+        Ok(Self { epsilon })
+    }
+
+    pub fn epsilon(&self) -> f64 {
+        self.epsilon
+    }
+}
+
+impl InteractionMetric for RandomMetric {
+    fn should_ask(&mut self, _episode: usize, _best_history: &[f64], rng: &mut Rng) -> bool {
+        rng.uniform() > self.epsilon
+    }
+}
+
+/// Asks at episodes `every, 2 every, 3 every, ...` (0-based), i.e. after each block of `every`
+/// completed episodes; never at episode 0. Stateless.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "RegularRaw")]
+pub struct RegularMetric {
+    every: usize,
+}
+
+#[derive(Deserialize)]
+struct RegularRaw {
+    every: usize,
+}
+
+impl TryFrom<RegularRaw> for RegularMetric {
+    type Error = Error;
+    fn try_from(raw: RegularRaw) -> Result<Self> {
+        Self::new(raw.every)
+    }
+}
+
+impl RegularMetric {
+    /// `every >= 1` episodes.
+    pub fn new(every: usize) -> Result<Self> {
+        if every == 0 {
+            return Err(invalid("every", "must be at least 1 episode; the paper uses 25"));
+        }
+        Ok(Self { every })
+    }
+
+    pub fn every(&self) -> usize {
+        self.every
+    }
+}
+
+impl InteractionMetric for RegularMetric {
+    fn should_ask(&mut self, episode: usize, _best_history: &[f64], _rng: &mut Rng) -> bool {
+        episode > 0 && episode % self.every == 0
+    }
+}
+
+/// Asks when the best return stagnates. With `n = best_history.len()`, `W = window`,
+/// `now = best_history[n - 1]` and `then = best_history[n - 1 - W]`, the improvement rate is
+///
+/// `rate = (now - then) / max(|then|, MIN_SCALE) / W`
+///
+/// (relative improvement per episode over the last `W` completed episodes, dimensionless), and
+/// the metric asks when `rate < threshold`. It never asks before `W + 1` episodes are complete,
+/// nor when the history holds a non-finite value, and after asking at episode `e` it waits
+/// until episode `e + W` so that the next judgement covers only episodes after the
+/// interaction (otherwise a stagnating run would ask in every episode).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "ImprovementRaw")]
+pub struct ImprovementMetric {
+    window: usize,
+    threshold: f64,
+    last_asked: Option<usize>,
+}
+
+#[derive(Deserialize)]
+struct ImprovementRaw {
+    window: usize,
+    threshold: f64,
+    #[serde(default)]
+    last_asked: Option<usize>,
+}
+
+impl TryFrom<ImprovementRaw> for ImprovementMetric {
+    type Error = Error;
+    fn try_from(raw: ImprovementRaw) -> Result<Self> {
+        let mut metric = Self::new(raw.window, raw.threshold)?;
+        metric.last_asked = raw.last_asked;
+        Ok(metric)
+    }
+}
+
+impl ImprovementMetric {
+    /// `window >= 1` episodes; `threshold` finite (relative improvement per episode).
+    pub fn new(window: usize, threshold: f64) -> Result<Self> {
+        if window == 0 {
+            return Err(invalid("window", "must be at least 1 episode, e.g. 10"));
+        }
+        if !threshold.is_finite() {
+            return Err(invalid(
+                "threshold",
+                format!(
+                    "{threshold} is not finite; give a relative improvement per episode \
+                         such as 0.001"
+                ),
+            ));
+        }
+        Ok(Self { window, threshold, last_asked: None })
+    }
+
+    pub fn window(&self) -> usize {
+        self.window
+    }
+
+    pub fn threshold(&self) -> f64 {
+        self.threshold
+    }
+
+    /// The episode of the last query, if any.
+    pub fn last_asked(&self) -> Option<usize> {
+        self.last_asked
+    }
+
+    /// The improvement rate defined above, or `None` with fewer than `window + 1` entries or a
+    /// non-finite entry at either end of the window.
+    pub fn rate(&self, best_history: &[f64]) -> Option<f64> {
+        let n = best_history.len();
+        if n < self.window + 1 {
+            return None;
+        }
+        let now = best_history[n - 1];
+        let then = best_history[n - 1 - self.window];
+        if !(now.is_finite() && then.is_finite()) {
+            return None;
+        }
+        Some((now - then) / then.abs().max(MIN_SCALE) / self.window as f64)
+    }
+}
+
+impl InteractionMetric for ImprovementMetric {
+    fn should_ask(&mut self, episode: usize, best_history: &[f64], _rng: &mut Rng) -> bool {
+        if self.last_asked.is_some_and(|last| episode < last + self.window) {
+            return false;
+        }
+        let ask = self.rate(best_history).is_some_and(|rate| rate < self.threshold);
+        if ask {
+            self.last_asked = Some(episode);
+        }
+        ask
+    }
+}
+
+/// Configuration of a metric; serialized with a `kind` tag, e.g.
+/// `{"kind":"regular","every":25}`. [`MetricConfig::build`] validates.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum MetricConfig {
+    Random { epsilon: f64 },
+    Regular { every: usize },
+    Improvement { window: usize, threshold: f64 },
+}
+
+impl Default for MetricConfig {
+    /// Regular, every 25 episodes.
+    fn default() -> Self {
+        Self::Regular { every: DEFAULT_EVERY }
+    }
+}
+
+impl MetricConfig {
+    /// Names accepted by [`FromStr`].
+    pub const NAMES: [&'static str; 3] = ["random", "regular", "improvement"];
+
+    /// The random metric with its default `epsilon` 0.9.
+    pub fn random() -> Self {
+        Self::Random { epsilon: DEFAULT_EPSILON }
+    }
+
+    /// The regular metric with its default period 25.
+    pub fn regular() -> Self {
+        Self::Regular { every: DEFAULT_EVERY }
+    }
+
+    /// The improvement metric with its default window 10 and threshold 0.001.
+    pub fn improvement() -> Self {
+        Self::Improvement { window: DEFAULT_WINDOW, threshold: DEFAULT_THRESHOLD }
+    }
+
+    /// Validates and builds the metric (fresh state).
+    pub fn build(&self) -> Result<Metric> {
+        Ok(match *self {
+            Self::Random { epsilon } => Metric::Random(RandomMetric::new(epsilon)?),
+            Self::Regular { every } => Metric::Regular(RegularMetric::new(every)?),
+            Self::Improvement { window, threshold } => {
+                Metric::Improvement(ImprovementMetric::new(window, threshold)?)
+            }
+        })
+    }
+}
+
+impl FromStr for MetricConfig {
+    type Err = Error;
+    /// A metric name (case-insensitive) with its default settings.
+    fn from_str(text: &str) -> Result<Self> {
+        match text.trim().to_ascii_lowercase().as_str() {
+            "random" => Ok(Self::random()),
+            "regular" => Ok(Self::regular()),
+            "improvement" => Ok(Self::improvement()),
+            _ => Err(Error::Unknown {
+                kind: "interaction metric",
+                name: text.to_string(),
+                allowed: Self::NAMES.join(", "),
+            }),
+        }
+    }
+}
+
+/// A built metric with its state; serialized with a `kind` tag like [`MetricConfig`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Metric {
+    Random(RandomMetric),
+    Regular(RegularMetric),
+    Improvement(ImprovementMetric),
+}
+
+impl InteractionMetric for Metric {
+    fn should_ask(&mut self, episode: usize, best_history: &[f64], rng: &mut Rng) -> bool {
+        match self {
+            Self::Random(m) => m.should_ask(episode, best_history, rng),
+            Self::Regular(m) => m.should_ask(episode, best_history, rng),
+            Self::Improvement(m) => m.should_ask(episode, best_history, rng),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// With epsilon = 0.9 the ask probability is 0.1; over 20 000 episodes the count is within
+    /// 5 binomial standard deviations sqrt(n 0.1 0.9) = 42.4 of 2000.
+    #[test]
+    fn random_asks_with_probability_one_minus_epsilon() {
+        let mut metric = MetricConfig::random().build().unwrap();
+        let mut rng = Rng::seed_from_u64(11);
+        let n = 20_000;
+        let asks = (0..n).filter(|&e| metric.should_ask(e, &[], &mut rng)).count();
+        assert!((asks as f64 - 2000.0).abs() < 5.0 * 42.43, "{asks}");
+        let mut never = RandomMetric::new(1.0).unwrap();
+        assert!((0..1000).all(|e| !never.should_ask(e, &[], &mut rng)));
+    }
+
+    #[test]
+    fn regular_asks_every_n_episodes() {
+        let mut metric = MetricConfig::regular().build().unwrap();
+        let mut rng = Rng::seed_from_u64(0);
+        let asked: Vec<usize> = (0..150).filter(|&e| metric.should_ask(e, &[], &mut rng)).collect();
+        assert_eq!(asked, vec![25, 50, 75, 100, 125]);
+    }
+
+    /// History 10, 10, 10.5, ...: with W = 2 the rate at n = 3 is (10.5 - 10) / 10 / 2 = 0.025.
+    #[test]
+    fn improvement_rate_definition() {
+        let m = ImprovementMetric::new(2, 0.01).unwrap();
+        assert_eq!(m.rate(&[10.0, 10.0]), None);
+        let rate = m.rate(&[10.0, 10.0, 10.5]).unwrap();
+        assert!((rate - 0.025).abs() < 1e-15);
+        // Negative returns: scale |then|: (-45 - -50) / 50 / 2 = 0.05.
+        assert!((m.rate(&[-50.0, -48.0, -45.0]).unwrap() - 0.05).abs() < 1e-15);
+        // Zero best return: scale floored at MIN_SCALE.
+        assert!(m.rate(&[0.0, 0.0, 0.0]).unwrap().abs() < 1e-300);
+        assert_eq!(m.rate(&[f64::NAN, 1.0, 1.0]), None);
+    }
+
+    /// A run that improves for 15 episodes and then stagnates: with W = 10, threshold 0.001 the
+    /// first ask is at the first episode whose window contains only stagnation, then every W.
+    #[test]
+    fn improvement_asks_on_stagnation_then_waits_a_window() {
+        let mut metric = MetricConfig::improvement().build().unwrap();
+        let mut rng = Rng::seed_from_u64(0);
+        let mut history = Vec::new();
+        let mut asked = Vec::new();
+        for episode in 0..60 {
+            if metric.should_ask(episode, &history, &mut rng) {
+                asked.push(episode);
+            }
+            history.push(if episode < 15 { episode as f64 } else { 14.0 });
+        }
+        // Window [n-11, n-1] flat from n - 11 = 14, i.e. episode n = 25.
+        assert_eq!(asked, vec![25, 35, 45, 55]);
+    }
+
+    #[test]
+    fn builders_reject_invalid_settings() {
+        for eps in [-0.1, 1.1, f64::NAN] {
+            assert!(MetricConfig::Random { epsilon: eps }.build().is_err());
+        }
+        assert!(MetricConfig::Regular { every: 0 }.build().is_err());
+        assert!(MetricConfig::Improvement { window: 0, threshold: 0.1 }.build().is_err());
+        let err =
+            MetricConfig::Improvement { window: 5, threshold: f64::INFINITY }.build().unwrap_err();
+        assert!(err.to_string().contains("threshold"));
+        assert!(serde_json::from_str::<Metric>(r#"{"kind":"regular","every":0}"#).is_err());
+    }
+
+    #[test]
+    fn parse_and_serde_round_trips() {
+        assert_eq!("Improvement".parse::<MetricConfig>().unwrap(), MetricConfig::improvement());
+        assert!("greedy".parse::<MetricConfig>().unwrap_err().to_string().contains("regular"));
+        let config = MetricConfig::Regular { every: 7 };
+        let json = serde_json::to_string(&config).unwrap();
+        assert_eq!(json, r#"{"kind":"regular","every":7}"#);
+        assert_eq!(serde_json::from_str::<MetricConfig>(&json).unwrap(), config);
+
+        // State survives a round trip: the improvement metric remembers its last query.
+        let mut metric = MetricConfig::Improvement { window: 2, threshold: 0.5 }.build().unwrap();
+        let mut rng = Rng::seed_from_u64(0);
+        assert!(metric.should_ask(3, &[1.0, 1.0, 1.0], &mut rng));
+        let json = serde_json::to_string(&metric).unwrap();
+        let mut back: Metric = serde_json::from_str(&json).unwrap();
+        assert_eq!(back, metric);
+        assert!(!back.should_ask(4, &[1.0; 4], &mut rng));
+        assert!(back.should_ask(5, &[1.0; 5], &mut rng));
+    }
+}
