@@ -1,6 +1,6 @@
 //! Where the time of one ask goes: marginal-likelihood evaluations, a fit, and batch
 //! prediction. `cargo run --release -p ibo-core --example profile_ask -- 500 15`
-use ibo_core::fit::{fit_hyperparameters, FitOptions};
+use ibo_core::fit::{fit_hyperparameters, FitOptions, FitStart};
 use ibo_core::gp::{log_marginal_likelihood_with_gradient, GaussianProcess};
 use ibo_core::{Kernel, Rng};
 use std::time::Instant;
@@ -38,7 +38,8 @@ fn main() {
     println!("cholesky+inverse: {:.2} ms", t.elapsed().as_secs_f64() * 1e3 / reps as f64);
     let t = Instant::now();
     let fit =
-        fit_hyperparameters(Kernel::Matern32, &x, &y, d, None, true, &opts, &mut rng).unwrap();
+        fit_hyperparameters(Kernel::Matern32, &x, &y, d, FitStart::Full(None), &opts, &mut rng)
+            .unwrap();
     println!(
         "cold fit (restarts {}): {:.1} ms, {} evaluations",
         opts.restarts,
@@ -51,8 +52,7 @@ fn main() {
         &x,
         &y,
         d,
-        Some(&fit.hyperparameters),
-        false,
+        FitStart::Warm(&fit.hyperparameters),
         &opts,
         &mut rng,
     )

@@ -131,20 +131,31 @@ pub struct Fit {
     pub evaluations: usize,
 }
 
-/// Maximizes the (penalized) log marginal likelihood. A full fit (`full`, or no warm start)
-/// starts from the default start, the warm start if any, and `options.restarts` random starts
-/// drawn from `rng`, each for `max_iterations`; otherwise only from `warm_start`, for
-/// `warm_iterations`.
+/// Where a fit starts.
+#[derive(Debug, Clone, Copy)]
+pub enum FitStart<'a> {
+    /// The default start, the previous hyperparameters if any, and `options.restarts` random
+    /// starts, each for `max_iterations`.
+    Full(Option<&'a Hyperparameters>),
+    /// Only the previous hyperparameters, for `warm_iterations`.
+    Warm(&'a Hyperparameters),
+}
+
+/// Maximizes the (penalized) log marginal likelihood of `targets` at `inputs` (`n x dim`,
+/// unit cube) from `start`; random restarts draw from `rng`.
 pub fn fit_hyperparameters(
     kernel: Kernel,
     inputs: &[f64],
     targets: &[f64],
     dim: usize,
-    warm_start: Option<&Hyperparameters>,
-    full: bool,
+    start: FitStart<'_>,
     options: &FitOptions,
     rng: &mut Rng,
 ) -> Result<Fit> {
+    let (warm_start, full) = match start {
+        FitStart::Full(h) => (h, true),
+        FitStart::Warm(h) => (Some(h), false),
+    };
     let n = targets.len().max(1) as f64;
     let bounds = options.log_bounds(dim);
     let objective = |theta: &[f64]| -> Option<(f64, Vec<f64>)> {

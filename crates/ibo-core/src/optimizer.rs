@@ -7,7 +7,7 @@
 
 use crate::acquisition::{Acquisition, MIN_STD};
 use crate::error::{invalid, Error, Result};
-use crate::fit::{fit_hyperparameters, FitOptions};
+use crate::fit::{fit_hyperparameters, FitOptions, FitStart};
 use crate::gp::GaussianProcess;
 use crate::kernel::{Hyperparameters, Kernel};
 use crate::lbfgs::{minimize, LbfgsOptions};
@@ -244,8 +244,10 @@ impl Optimizer {
                 &inputs,
                 &targets,
                 self.config.space.dim(),
-                self.hyperparameters.as_ref(),
-                full,
+                match (&self.hyperparameters, full) {
+                    (Some(h), false) => FitStart::Warm(h),
+                    (h, _) => FitStart::Full(h.as_ref()),
+                },
                 &self.config.fit,
                 &mut rng,
             )?;

@@ -1,0 +1,77 @@
+//! `ibo optimize --objective-cmd` end to end with the README's Python example
+//! (examples/objective.py), and the CLI's errors for bad arguments.
+
+use std::process::Command;
+
+fn ibo() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_ibo"))
+}
+
+fn example() -> String {
+    format!("python3 {}/../../examples/objective.py", env!("CARGO_MANIFEST_DIR"))
+}
+
+/// The example's maximum is 0 at (0.3, -0.2); 20 evaluations get within 1e-2, and the JSON
+/// lines carry every field the README documents.
+#[test]
+fn readme_example_objective_is_optimized() {
+    let out = ibo()
+        .args(["optimize", "--objective-cmd", &example(), "--bounds", "-1:1,-1:1"])
+        .args(["--budget", "20", "--init", "6", "--seed", "1", "--json"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let lines: Vec<serde_json::Value> = String::from_utf8(out.stdout)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 21);
+    for (i, line) in lines[..20].iter().enumerate() {
+        assert_eq!(line["iteration"].as_u64().unwrap() as usize, i + 1);
+        for field in ["x", "y", "best_y", "ask_seconds", "source"] {
+            assert!(line.get(field).is_some(), "missing {field} in {line}");
+        }
+        let expected = if i < 6 { "init" } else { "bo" };
+        assert_eq!(line["source"], expected);
+    }
+    let summary = &lines[20];
+    assert_eq!(summary["summary"], true);
+    let best = summary["best_y"].as_f64().unwrap();
+    assert!(best > -1e-2 && best <= 0.0, "best {best}");
+    let x = summary["best_x"].as_array().unwrap();
+    assert!((x[0].as_f64().unwrap() - 0.3).abs() < 0.1);
+}
+
+fn fails_with(args: &[&str], needle: &str) {
+    let out = ibo().args(args).output().unwrap();
+    assert!(!out.status.success(), "{args:?} should fail");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains(needle), "{args:?}: stderr was {stderr}");
+}
+
+/// Bad arguments are errors on stderr with a non-zero exit, before anything runs.
+#[test]
+fn bad_arguments_are_refused() {
+    fails_with(&["optimize", "--function", "branin", "--budget", "0"], "--budget");
+    fails_with(&["optimize", "--function", "branin", "--budget", "-3"], "--budget");
+    fails_with(&["optimize", "--function", "nosuch"], "unknown function");
+    fails_with(&["optimize", "--function", "branin", "--bounds", "1:0,0:1"], "lower < upper");
+    fails_with(&["optimize", "--function", "branin", "--bounds", "0:1"], "--bounds gives 1");
+    fails_with(&["optimize", "--objective-cmd", "true"], "--bounds");
+    fails_with(&["optimize", "--function", "branin", "--kernel", "cosine"], "unknown kernel");
+    fails_with(&["optimize", "--function", "branin", "--acquisition", "ts"], "unknown acquisition");
+}
+
+/// An objective that dies after its first answer stops the run with a clear message.
+#[test]
+fn objective_that_exits_is_reported() {
+    let cmd = "python3 -c \"import sys,json; sys.stdin.readline(); print(json.dumps({'y': 1.0}), flush=True)\"";
+    let out = ibo()
+        .args(["optimize", "--objective-cmd", cmd, "--bounds", "0:1", "--budget", "5"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("evaluation 2"), "{stderr}");
+}
