@@ -71,6 +71,11 @@ pub struct OptimizerConfig {
     pub initial_points: usize,
     /// Candidates drawn per ask from the candidate sampler.
     pub candidates: usize,
+    /// Extra candidates per ask drawn around the best observations so far (Gaussian
+    /// perturbations in the unit cube with standard deviations 0.1, 0.05 and 0.025 in turn,
+    /// clipped to the polishing box). 0 keeps the candidates purely from the sampler, as the
+    /// paper's scheme does.
+    pub local_candidates: usize,
     /// How many of the best candidates are polished by gradient ascent (0: pure sampling, the
     /// paper's scheme).
     pub polish_starts: usize,
@@ -84,7 +89,8 @@ pub struct OptimizerConfig {
 }
 
 impl OptimizerConfig {
-    /// Defaults: maximize, Matern 3/2, log-EI, 10 initial points, 1024 candidates, 4 polished
+    /// Defaults: maximize, Matern 3/2, log-EI, 10 initial points, 1024 candidates plus 256
+    /// around the best observations, 4 polished
     /// for 20 iterations, refit on every new observation, seed 0.
     pub fn new(space: Space) -> Self {
         Self {
@@ -94,6 +100,7 @@ impl OptimizerConfig {
             acquisition: Acquisition::default(),
             initial_points: 10,
             candidates: 1024,
+            local_candidates: 256,
             polish_starts: 4,
             polish_iterations: 20,
             refit_interval: 1,
@@ -378,8 +385,30 @@ impl Optimizer {
                 self.config.direction.sign() * (self.observations[i].y - model.offset) / model.scale
             })
             .fold(f64::NEG_INFINITY, f64::max);
-        let count = self.config.candidates;
-        let candidates = sampler.sample(count, dim, rng);
+        let polish_box = sampler.polish_box(dim);
+        let mut candidates = sampler.sample(self.config.candidates, dim, rng);
+        if self.config.local_candidates > 0 {
+            let mut ranked: Vec<usize> = (0..model.n).collect();
+            let dir = self.config.direction;
+            ranked.sort_by(|&a, &b| {
+                let (ya, yb) = (self.observations[a].y, self.observations[b].y);
+                (dir.sign() * yb).total_cmp(&(dir.sign() * ya))
+            });
+            ranked.truncate(5);
+            let centres: Vec<Vec<f64>> = ranked
+                .iter()
+                .map(|&i| self.config.space.to_unit(&self.observations[i].x))
+                .collect();
+            for k in 0..self.config.local_candidates {
+                let centre = &centres[k % centres.len()];
+                let sd = 0.1 / f64::powi(2.0, (k % 3) as i32);
+                for (t, c) in centre.iter().enumerate() {
+                    let (lo, hi) = polish_box[t];
+                    candidates.push((c + sd * rng.normal()).clamp(lo, hi));
+                }
+            }
+        }
+        let count = candidates.len() / dim;
         let (means, vars) = model.gp.predict(&candidates);
         let scores: Vec<f64> = means
             .iter()
@@ -400,7 +429,6 @@ impl Optimizer {
         if self.config.polish_starts == 0 || self.config.polish_iterations == 0 {
             return best_point;
         }
-        let polish_box = sampler.polish_box(dim);
         let options = LbfgsOptions {
             max_iterations: self.config.polish_iterations,
             max_evaluations: 2 * self.config.polish_iterations + 1,
