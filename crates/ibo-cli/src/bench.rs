@@ -29,6 +29,9 @@ pub struct BenchArgs {
     /// Only the regret table.
     #[arg(long)]
     pub skip_timing: bool,
+    /// Skip the environment throughput table.
+    #[arg(long)]
+    pub skip_env: bool,
 }
 
 fn quantile(sorted: &[f64], q: f64) -> f64 {
@@ -93,8 +96,31 @@ fn regret(
     Ok(opt.best().map(|o| o.y).unwrap_or(f64::INFINITY) - f.minimum())
 }
 
+/// Peer figures measured on this 2-core machine (shared/notes/reacher-physics.md and the issue
+/// tracker): Gymnasium CartPole-v1 106-161 thousand steps/s, dm_control reacher `env.step`
+/// 14-22 thousand, MuJoCo's C loop `mj_step(m, d, n)` 313-401 thousand.
+fn environment_throughput() -> Result<()> {
+    println!();
+    println!("Environment throughput (steps per second, one thread, pseudo-random actions):");
+    println!("{:<10} {:>14}   peer on this machine", "task", "steps/s");
+    let peers = [
+        ("cartpole", "Gymnasium CartPole-v1: 106-161 thousand"),
+        ("reacher", "dm_control 14-22 thousand; MuJoCo C loop 313-401 thousand"),
+        ("panda", "(simulated here; 50 servo cycles of 1 ms per step)"),
+    ];
+    for (name, peer) in peers {
+        let steps = if name == "panda" { 200_000 } else { 5_000_000 };
+        let rate = ibo_envs::throughput_checked(name, steps)?;
+        println!("{name:<10} {:>14.3e}   {peer}", rate);
+    }
+    Ok(())
+}
+
 pub fn run(args: BenchArgs) -> Result<()> {
     println!("ibo bench (one thread; release build recommended: cargo run --release -p ibo-cli -- bench)");
+    if !args.skip_env {
+        environment_throughput()?;
+    }
     if !args.skip_timing {
         println!();
         println!("One ask (warm-started refit + acquisition maximization, defaults), Levy-d data:");
@@ -118,7 +144,9 @@ pub fn run(args: BenchArgs) -> Result<()> {
             "{:<28} {:>12} {:>12} {:>12} {:>10}",
             "function", "median", "mean", "worst", "seconds"
         );
-        let cases: [(&str, &str, Option<usize>, Option<(f64, f64)>); 4] = [
+        // (label, function, dimension, box per coordinate)
+        type Case<'a> = (&'a str, &'a str, Option<usize>, Option<(f64, f64)>);
+        let cases: [Case; 4] = [
             ("branin", "branin", None, None),
             ("hartmann6", "hartmann6", None, None),
             ("ackley-10 on [-5,10]^10", "ackley", Some(10), Some((-5.0, 10.0))),

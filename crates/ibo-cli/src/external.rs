@@ -240,13 +240,9 @@ impl ExternalObjective {
         })
     }
 
-    /// The shell command this objective runs.
-    pub fn command(&self) -> &str {
-        &self.command
-    }
-
     /// Whether [`evaluate`](Self::evaluate) can still reach the command.
-    pub fn is_usable(&self) -> bool {
+    #[cfg(test)]
+    fn is_usable(&self) -> bool {
         self.failure.is_none() && self.stdin.is_some()
     }
 

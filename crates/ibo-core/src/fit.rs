@@ -125,8 +125,9 @@ fn log_prior(options: &FitOptions, theta: &[f64], dim: usize) -> (f64, Vec<f64>)
 #[derive(Debug, Clone)]
 pub struct Fit {
     pub hyperparameters: Hyperparameters,
-    /// Log marginal likelihood at the fitted hyperparameters (without the prior).
-    pub log_marginal_likelihood: f64,
+    /// The maximized objective: log marginal likelihood plus the log prior (up to its
+    /// constant) at the fitted hyperparameters.
+    pub objective: f64,
     /// Total marginal-likelihood evaluations spent.
     pub evaluations: usize,
 }
@@ -187,12 +188,14 @@ pub fn fit_hyperparameters(
         starts.push(theta);
     }
     let iterations = if full { options.max_iterations } else { options.warm_iterations };
+    // A warm start is near the optimum: a short first step and few evaluations track it.
     let lbfgs = LbfgsOptions {
         max_iterations: iterations,
-        max_evaluations: 3 * iterations,
+        max_evaluations: if full { 3 * iterations } else { 2 * iterations + 1 },
         gradient_tolerance: 1e-5,
         value_tolerance: 1e-8,
         memory: 8,
+        first_step: if full { 1.0 } else { 0.3 },
     };
     let mut best: Option<(f64, Vec<f64>)> = None;
     let mut evaluations = 0;
@@ -203,14 +206,12 @@ pub fn fit_hyperparameters(
             best = Some((r.value, r.x));
         }
     }
-    let (_, theta) = best.ok_or_else(|| crate::Error::Numerical {
+    let (best_value, theta) = best.ok_or_else(|| crate::Error::Numerical {
         stage: "hyperparameter fit",
         detail: "the marginal likelihood could not be evaluated at any start (the covariance \
                  matrix was never positive definite); raise the noise floor"
             .into(),
     })?;
     let hyperparameters = Hyperparameters::from_log(&theta);
-    let (lml, _) =
-        log_marginal_likelihood_with_gradient(kernel, &hyperparameters, inputs, targets, dim)?;
-    Ok(Fit { hyperparameters, log_marginal_likelihood: lml, evaluations })
+    Ok(Fit { hyperparameters, objective: -best_value * n, evaluations })
 }

@@ -16,6 +16,10 @@ pub struct LbfgsOptions {
     pub value_tolerance: f64,
     /// Number of correction pairs kept.
     pub memory: usize,
+    /// Length of the first step along the steepest-descent direction (before any curvature is
+    /// known), capped at a tenth of the widest bound. Small for warm starts that are already
+    /// close to the optimum.
+    pub first_step: f64,
 }
 
 impl Default for LbfgsOptions {
@@ -26,6 +30,7 @@ impl Default for LbfgsOptions {
             gradient_tolerance: 1e-6,
             value_tolerance: 1e-9,
             memory: 8,
+            first_step: 1.0,
         }
     }
 }
@@ -117,7 +122,7 @@ where
             // First step: move at most a unit (or a tenth of the box) along -g.
             let gnorm = dot(&g, &g).sqrt().max(1e-300);
             let widest = bounds.iter().map(|(lo, hi)| hi - lo).fold(0.0, f64::max).min(1e3);
-            (0.1 * widest).min(1.0) / gnorm
+            (0.1 * widest).min(options.first_step) / gnorm
         };
         for v in q.iter_mut() {
             *v *= gamma;

@@ -435,6 +435,7 @@ impl Optimizer {
             gradient_tolerance: 1e-9,
             value_tolerance: 1e-12,
             memory: 6,
+            first_step: 0.05,
         };
         for &idx in order.iter().take(self.config.polish_starts) {
             let start = &candidates[idx * dim..(idx + 1) * dim];

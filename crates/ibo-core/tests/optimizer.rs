@@ -20,13 +20,19 @@ fn run(opt: &mut Optimizer, function: &str, evaluations: usize) {
     }
 }
 
-/// Branin's minimum is 0.397887 (Surjanovic and Bingham); 30 evaluations get within 0.05.
+/// Branin's minimum is 0.397887 (Surjanovic and Bingham); after 30 evaluations the median
+/// regret over five seeds is below 0.05 (random search needs thousands of evaluations for that).
 #[test]
 fn finds_branin_minimum() {
-    let mut opt = Optimizer::new(config("branin", 1)).unwrap();
-    run(&mut opt, "branin", 30);
-    let best = opt.best().unwrap().y;
-    assert!(best - 0.397_887 < 0.05, "best {best}");
+    let mut regrets: Vec<f64> = (0..5)
+        .map(|seed| {
+            let mut opt = Optimizer::new(config("branin", seed)).unwrap();
+            run(&mut opt, "branin", 30);
+            opt.best().unwrap().y - 0.397_887
+        })
+        .collect();
+    regrets.sort_by(f64::total_cmp);
+    assert!(regrets[2] < 0.05, "regrets {regrets:?}");
 }
 
 /// save -> load -> ask returns the identical point, in the initial design, right after a

@@ -13,6 +13,8 @@
 //!   [`ibo_core::sampler::CandidateSampler`], so the optimizer draws its acquisition candidates
 //!   from it.
 //! * [`Mode`]: which kinds of feedback an experiment uses.
+//! * [`InteractiveOptimizer`] ([`session`]): Algorithm 1 itself, an ask/tell loop
+//!   (`next_step` -> [`Step`], `answer`, `tell`) that every front end drives.
 //!
 //! One interactive episode, as the loop runs it:
 //!
@@ -44,6 +46,7 @@ pub mod feedback;
 pub mod metric;
 pub mod mode;
 pub mod proposal;
+pub mod session;
 pub mod truncated;
 
 pub use decision_maker::{DecisionMaker, Query, SimulatedDecisionMaker};
@@ -52,3 +55,4 @@ pub use feedback::{Feedback, FeedbackKind, Interaction};
 pub use metric::{InteractionMetric, Metric, MetricConfig};
 pub use mode::Mode;
 pub use proposal::{Proposal, ProposalConfig};
+pub use session::{Episode, InteractiveOptimizer, SessionConfig, Source, Step};

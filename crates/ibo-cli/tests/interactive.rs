@@ -1,0 +1,127 @@
+//! End-to-end tests of `ibo optimize` in an interactive mode, with the simulated decision
+//! maker (the CLI's mock human), and of the rejection of bad interactive settings.
+
+use serde_json::Value;
+use std::process::{Command, Output};
+
+fn ibo(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_ibo")).args(args).output().expect("the ibo binary runs")
+}
+
+fn json_lines(output: &Output) -> Vec<Value> {
+    String::from_utf8_lossy(&output.stdout)
+        .lines()
+        .map(|line| serde_json::from_str(line).unwrap_or_else(|e| panic!("{e}: {line}")))
+        .collect()
+}
+
+/// Branin, mixture mode, regular metric every 5, 10 initial points (the default), 25
+/// evaluations. Episodes are 0-based in the loop and iterations 1-based on the output: the
+/// design is iterations 1-10 (`init`); the metric is first consulted at episode 10 and asks at
+/// the multiples of 5, episodes 10, 15, 20 = iterations 11, 16, 21 (`dm`); the rest are `bo`.
+#[test]
+fn mixture_regular_asks_at_the_expected_episodes() {
+    let output = ibo(&[
+        "optimize",
+        "--function",
+        "branin",
+        "--mode",
+        "mixture",
+        "--metric",
+        "regular",
+        "--every",
+        "5",
+        "--budget",
+        "25",
+        "--json",
+    ]);
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    let lines = json_lines(&output);
+    assert_eq!(lines.len(), 26, "25 evaluations and a summary");
+    let mut best = f64::INFINITY;
+    for (i, line) in lines[..25].iter().enumerate() {
+        let iteration = i + 1;
+        assert_eq!(line["iteration"], iteration);
+        let expected = match iteration {
+            1..=10 => "init",
+            11 | 16 | 21 => "dm",
+            _ => "bo",
+        };
+        assert_eq!(line["source"], expected, "iteration {iteration}");
+        if expected == "dm" {
+            assert_eq!(line["feedback"]["kind"], "mixture", "{line}");
+            assert_eq!(line["feedback"]["x_user"], line["x"], "the DM's point is evaluated");
+        } else {
+            assert!(line.get("feedback").is_none(), "{line}");
+        }
+        let y = line["y"].as_f64().unwrap();
+        best = best.min(y);
+        assert!((line["best_y"].as_f64().unwrap() - best).abs() <= 1e-12 * best.abs().max(1.0));
+    }
+    let summary = &lines[25];
+    assert_eq!(summary["summary"], true);
+    assert_eq!(summary["mode"], "mixture");
+    assert_eq!(summary["interactions"], 3);
+    assert!((summary["best_y"].as_f64().unwrap() - best).abs() <= 1e-12 * best.abs().max(1.0));
+    assert_eq!(summary["best_x"].as_array().unwrap().len(), 2);
+}
+
+/// The human-readable lines mark DM episodes too.
+#[test]
+fn human_lines_mark_dm_episodes() {
+    let output = ibo(&[
+        "optimize",
+        "--function",
+        "branin",
+        "--mode",
+        "preference",
+        "--every",
+        "5",
+        "--budget",
+        "16",
+    ]);
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    let text = String::from_utf8_lossy(&output.stdout);
+    let dm: Vec<&str> = text.lines().filter(|l| l.contains(" dm ")).collect();
+    assert_eq!(dm.len(), 2, "{text}");
+    assert!(dm[0].starts_with("[  11/16] dm") && dm[0].ends_with("(preference)"), "{text}");
+    assert!(text.contains("2 interactions (preference mode)"), "{text}");
+}
+
+/// Each bad setting is rejected with a message naming its flag, before any evaluation
+/// (nothing on stdout).
+#[test]
+fn bad_interactive_settings_are_rejected_before_running() {
+    let cases: [(&[&str], &str); 7] = [
+        (&["--sigma-pref", "0"], "--sigma-pref"),
+        (&["--sigma-pref", "-0.5"], "--sigma-pref"),
+        (&["--metric", "random", "--epsilon", "1.5"], "--epsilon"),
+        (&["--metric", "random", "--epsilon", "-0.1"], "--epsilon"),
+        (&["--every", "0"], "--every"),
+        (&["--metric", "improvement", "--window", "0"], "--window"),
+        (&["--mode", "sometimes"], "--mode"),
+    ];
+    for (extra, flag) in cases {
+        let mut args =
+            vec!["optimize", "--function", "branin", "--mode", "mixture", "--budget", "3"];
+        args.extend_from_slice(extra);
+        let output = ibo(&args);
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(!output.status.success(), "{extra:?} was accepted");
+        assert!(stderr.starts_with("error: ") && stderr.contains(flag), "{extra:?}: {stderr}");
+        assert!(output.stdout.is_empty(), "{extra:?} ran before failing");
+    }
+}
+
+/// An external objective has no known optimum: an interactive mode needs --dm-ref, checked
+/// before the command is started (`false` would fail if it were run).
+#[test]
+fn objective_command_needs_a_dm_reference() {
+    let base = ["optimize", "--objective-cmd", "false", "--bounds", "0:1,0:1", "--budget", "3"];
+    let output = ibo(&[&base[..], &["--mode", "shaping"]].concat());
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(!output.status.success() && stderr.contains("--dm-ref"), "{stderr}");
+    let output = ibo(&[&base[..], &["--mode", "shaping", "--dm-ref", "0.5"]].concat());
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(!output.status.success() && stderr.contains("2 parameters"), "{stderr}");
+}

@@ -1,0 +1,705 @@
+//! The interactive loop of Algorithm 1 as an ask/tell state machine that never owns the loop.
+//!
+//! An [`InteractiveOptimizer`] owns the BO [`Optimizer`], the PEI [`Proposal`], the interaction
+//! [`Metric`] with its random stream, the [`Mode`] and the log of episode [`Source`]s. Every
+//! front end (CLI, experiment runner, web GUI, ROS2 node) drives one episode with the same three
+//! calls and re-implements no step of the algorithm:
+//!
+//! 1. [`InteractiveOptimizer::next_step`] starts the episode. During the optimizer's initial
+//!    design it returns the next design point ([`Source::Init`]; the metric is not consulted).
+//!    After it, in an interactive mode, the metric decides: if it fires, the step is a
+//!    [`Step::Query`] showing `x_best = argmax_y D` ([`Optimizer::best`], so in the
+//!    optimizer's [`ibo_core::Direction`]); otherwise the step is
+//!    [`Step::Evaluate`] with a BO point ([`Source::Bo`]) maximizing the acquisition over
+//!    candidates drawn from the proposal (PEI, `optimizer.ask_with(&proposal)`). The baseline
+//!    mode never consults the metric.
+//! 2. After a query, [`InteractiveOptimizer::answer`] takes the DM's [`Feedback`], validates it
+//!    against the query and returns `x_user` to evaluate ([`Source::Dm`]). An invalid answer is
+//!    an error and changes nothing: the query stays open and can be answered again.
+//!    [`Feedback::Skip`] returns `Ok(None)`: the episode falls back to a BO step, which the
+//!    following `next_step()` returns (without consulting the metric again); the episode is
+//!    logged as [`Source::Bo`] and listed in [`InteractiveOptimizer::skipped`].
+//! 3. [`InteractiveOptimizer::tell`] records the value of the point handed out (update_GP) and,
+//!    after a DM episode, updates the proposal with eqs. 12-13 (update_proposal), in the order
+//!    of Algorithm 1.
+//!
+//! Calls out of order (telling twice, answering when no query is open, telling another point
+//! than the one handed out) are errors that change nothing. `next_step()` while a step is open
+//! returns that same step again, so a front end that lost a reply can simply ask again.
+//!
+//! The whole state serializes (serde); a loop restored from JSON continues with the identical
+//! next step, also with a query or an evaluation open.
+//!
+//! ```
+//! use ibo_core::{Direction, OptimizerConfig, Space};
+//! use ibo_interactive::*;
+//! # fn main() -> Result<()> {
+//! let space = Space::from_bounds(&[(-5.0, 5.0), (-5.0, 5.0)])?;
+//! let mut optimizer = OptimizerConfig::new(space.clone());
+//! optimizer.direction = Direction::Minimize;
+//! optimizer.initial_points = 4;
+//! optimizer.candidates = 64;
+//! let config = SessionConfig::new(optimizer, Mode::Mixture, MetricConfig::Regular { every: 5 });
+//! let mut session = InteractiveOptimizer::new(config)?;
+//! let mut dm = SimulatedDecisionMaker::builder(vec![1.0, 1.0]).build(&space)?;
+//! let sphere = |x: &[f64]| (x[0] - 1.0).powi(2) + (x[1] - 1.0).powi(2);
+//! for _ in 0..6 {
+//!     session.run_episode(sphere, &mut dm)?;
+//! }
+//! assert_eq!(session.sources()[5], Source::Dm); // episode 5 asked the DM
+//! assert_eq!(session.proposal().interactions(), 1);
+//! # Ok(())
+//! # }
+//! ```
+
+use crate::decision_maker::{DecisionMaker, Query};
+use crate::error::{invalid, Error, Result};
+use crate::feedback::Feedback;
+use crate::metric::{InteractionMetric, Metric, MetricConfig};
+use crate::mode::Mode;
+use crate::proposal::{Proposal, ProposalConfig};
+use ibo_core::{Optimizer, OptimizerConfig, Rng};
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+/// Stream index of the metric's random numbers, mixed with the optimizer's seed
+/// ([`Rng::stream`]), so that the metric never shares draws with the optimizer.
+pub const METRIC_STREAM: u64 = 0x4d45_5452_4943; // "METRIC"
+
+/// A told point may differ from the handed-out one by this fraction of each parameter's range
+/// (JSON round trips are exact; this only absorbs a front end's own unit conversions).
+pub const POINT_TOLERANCE: f64 = 1e-9;
+
+/// Where an episode's point came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Source {
+    /// The optimizer's quasi-random initial design.
+    Init,
+    /// A BO step: the acquisition maximized over candidates from the proposal.
+    Bo,
+    /// The decision maker's `x_user` (eq. 8).
+    Dm,
+}
+
+impl Source {
+    /// Lower-case name, as serialized: `init`, `bo`, `dm`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Init => "init",
+            Self::Bo => "bo",
+            Self::Dm => "dm",
+        }
+    }
+}
+
+impl fmt::Display for Source {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// What the front end must do next.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Step {
+    /// Evaluate `x` (length `d`, user units) and [`InteractiveOptimizer::tell`] its value.
+    Evaluate { x: Vec<f64>, source: Source },
+    /// Show the query to the decision maker and [`InteractiveOptimizer::answer`] with the
+    /// feedback.
+    Query(Query),
+}
+
+/// One completed episode, as [`InteractiveOptimizer::run_episode`] reports it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Episode {
+    /// 0-based episode index.
+    pub episode: usize,
+    /// The evaluated point (length `d`, user units).
+    pub x: Vec<f64>,
+    /// Its value, in the objective's sign.
+    pub y: f64,
+    pub source: Source,
+    /// The DM's answer, if the DM was asked in this episode (including a skip).
+    pub feedback: Option<Feedback>,
+}
+
+/// Everything that configures an [`InteractiveOptimizer`]; [`InteractiveOptimizer::new`]
+/// validates it (optimizer settings, metric settings, dimensions).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SessionConfig {
+    pub optimizer: OptimizerConfig,
+    pub mode: Mode,
+    /// Unused (never consulted) in [`Mode::Baseline`], but still validated.
+    pub metric: MetricConfig,
+    /// The PEI proposal's prior and `sigma_pref` (validated when built).
+    pub proposal: ProposalConfig,
+}
+
+impl SessionConfig {
+    /// `optimizer`, `mode` and `metric` with the default proposal ([`ProposalConfig::default`]).
+    pub fn new(optimizer: OptimizerConfig, mode: Mode, metric: MetricConfig) -> Self {
+        Self { optimizer, mode, metric, proposal: ProposalConfig::default() }
+    }
+}
+
+/// The DM's validated answer, kept until the point it produced is told.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct Answer {
+    query: Query,
+    feedback: Feedback,
+}
+
+/// The open step of the current episode.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "state", rename_all = "snake_case")]
+enum Pending {
+    /// No step open: `next_step()` starts a new episode.
+    Idle,
+    /// Waiting for the DM's answer.
+    Query { query: Query },
+    /// The DM skipped: `next_step()` gives this episode's BO point.
+    Skipped,
+    /// Waiting for the value of `x`.
+    Evaluate { x: Vec<f64>, source: Source, answer: Option<Answer> },
+}
+
+/// The interactive Bayesian optimizer of Algorithm 1 (see the [module docs](self)).
+/// Serializable; deserialization checks that the parts fit together.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(try_from = "SessionState", into = "SessionState")]
+pub struct InteractiveOptimizer {
+    config: SessionConfig,
+    optimizer: Optimizer,
+    proposal: Proposal,
+    metric: Metric,
+    metric_rng: Rng,
+    sources: Vec<Source>,
+    skipped: Vec<usize>,
+    pending: Pending,
+}
+
+/// Serialized form of [`InteractiveOptimizer`].
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct SessionState {
+    config: SessionConfig,
+    optimizer: Optimizer,
+    proposal: Proposal,
+    metric: Metric,
+    metric_rng: Rng,
+    sources: Vec<Source>,
+    skipped: Vec<usize>,
+    pending: Pending,
+}
+
+impl From<InteractiveOptimizer> for SessionState {
+    fn from(s: InteractiveOptimizer) -> Self {
+        Self {
+            config: s.config,
+            optimizer: s.optimizer,
+            proposal: s.proposal,
+            metric: s.metric,
+            metric_rng: s.metric_rng,
+            sources: s.sources,
+            skipped: s.skipped,
+            pending: s.pending,
+        }
+    }
+}
+
+impl TryFrom<SessionState> for InteractiveOptimizer {
+    type Error = Error;
+    fn try_from(s: SessionState) -> Result<Self> {
+        let space = s.optimizer.space();
+        if s.proposal.dim() != space.dim() {
+            return Err(Error::LengthMismatch {
+                what: "the stored proposal",
+                expected: space.dim(),
+                got: s.proposal.dim(),
+            });
+        }
+        if s.sources.len() != s.optimizer.observations().len() {
+            return Err(invalid(
+                "sources",
+                format!(
+                    "the stored log has {} episodes but the optimizer {} observations; the \
+                     saved session is corrupt, restore an intact copy",
+                    s.sources.len(),
+                    s.optimizer.observations().len()
+                ),
+            ));
+        }
+        if let Pending::Evaluate { x, .. } = &s.pending {
+            space.check(x)?;
+        }
+        Ok(Self {
+            config: s.config,
+            optimizer: s.optimizer,
+            proposal: s.proposal,
+            metric: s.metric,
+            metric_rng: s.metric_rng,
+            sources: s.sources,
+            skipped: s.skipped,
+            pending: s.pending,
+        })
+    }
+}
+
+/// An out-of-order call: names what was called and what to call instead.
+fn out_of_order(call: &'static str, reason: impl Into<String>) -> Error {
+    invalid(call, reason)
+}
+
+impl InteractiveOptimizer {
+    /// A fresh loop: a new optimizer, the prior proposal, the built metric and its stream
+    /// `Rng::stream(seed, METRIC_STREAM)`. Errors on any invalid setting.
+    pub fn new(config: SessionConfig) -> Result<Self> {
+        let metric = config.metric.build()?;
+        let optimizer = Optimizer::new(config.optimizer.clone())?;
+        let proposal = Proposal::new(optimizer.space().dim(), config.proposal.clone())?;
+        let metric_rng = Rng::stream(config.optimizer.seed, METRIC_STREAM);
+        Ok(Self {
+            config,
+            optimizer,
+            proposal,
+            metric,
+            metric_rng,
+            sources: Vec::new(),
+            skipped: Vec::new(),
+            pending: Pending::Idle,
+        })
+    }
+
+    pub fn config(&self) -> &SessionConfig {
+        &self.config
+    }
+
+    pub fn mode(&self) -> Mode {
+        self.config.mode
+    }
+
+    /// The BO optimizer (observations, best point, predictions).
+    pub fn optimizer(&self) -> &Optimizer {
+        &self.optimizer
+    }
+
+    /// The current PEI proposal distribution.
+    pub fn proposal(&self) -> &Proposal {
+        &self.proposal
+    }
+
+    /// The interaction metric with its state.
+    pub fn metric(&self) -> &Metric {
+        &self.metric
+    }
+
+    /// 0-based index of the current (or next) episode = number of completed episodes.
+    pub fn episode(&self) -> usize {
+        self.sources.len()
+    }
+
+    /// Where each completed episode's point came from, one entry per observation.
+    pub fn sources(&self) -> &[Source] {
+        &self.sources
+    }
+
+    /// Episodes in which the DM was asked and skipped (they ran a BO step).
+    pub fn skipped(&self) -> &[usize] {
+        &self.skipped
+    }
+
+    /// The open step, if any (what `next_step()` would return again).
+    pub fn open_step(&self) -> Option<Step> {
+        match &self.pending {
+            Pending::Idle | Pending::Skipped => None,
+            Pending::Query { query } => Some(Step::Query(query.clone())),
+            Pending::Evaluate { x, source, .. } => {
+                Some(Step::Evaluate { x: x.clone(), source: *source })
+            }
+        }
+    }
+
+    /// Best-so-far value after each completed episode, oriented so that larger is better
+    /// (`direction.sign() * best_y`), as the metrics expect.
+    fn best_history(&self) -> Vec<f64> {
+        let sign = self.optimizer.config().direction.sign();
+        let mut best = f64::NEG_INFINITY;
+        self.optimizer
+            .observations()
+            .iter()
+            .map(|o| {
+                best = best.max(sign * o.y);
+                best
+            })
+            .collect()
+    }
+
+    /// Starts the episode (or returns the open step again). See the [module docs](self).
+    /// On error nothing changes.
+    pub fn next_step(&mut self) -> Result<Step> {
+        match &self.pending {
+            Pending::Query { query } => return Ok(Step::Query(query.clone())),
+            Pending::Evaluate { x, source, .. } => {
+                return Ok(Step::Evaluate { x: x.clone(), source: *source })
+            }
+            Pending::Skipped => return self.bo_step(),
+            Pending::Idle => {}
+        }
+        if self.optimizer.in_initial_design() {
+            let x = self.optimizer.ask_with(&self.proposal)?;
+            self.pending = Pending::Evaluate { x: x.clone(), source: Source::Init, answer: None };
+            return Ok(Step::Evaluate { x, source: Source::Init });
+        }
+        if !self.config.mode.is_interactive() {
+            return self.bo_step();
+        }
+        // Consult the metric on copies, committed only once the step is built.
+        let mut metric = self.metric.clone();
+        let mut rng = self.metric_rng.clone();
+        let episode = self.episode();
+        if metric.should_ask(episode, &self.best_history(), &mut rng) {
+            let best = self.optimizer.best().expect("the initial design is complete");
+            let query = Query::new(
+                episode,
+                best.x.clone(),
+                best.y,
+                self.optimizer.space().clone(),
+                self.config.mode,
+            )?;
+            self.metric = metric;
+            self.metric_rng = rng;
+            self.pending = Pending::Query { query: query.clone() };
+            return Ok(Step::Query(query));
+        }
+        let step = self.bo_step()?;
+        self.metric = metric;
+        self.metric_rng = rng;
+        Ok(step)
+    }
+
+    /// A PEI step: EI over candidates from the proposal. Leaves the state unchanged on error.
+    fn bo_step(&mut self) -> Result<Step> {
+        let x = self.optimizer.ask_with(&self.proposal)?;
+        self.pending = Pending::Evaluate { x: x.clone(), source: Source::Bo, answer: None };
+        Ok(Step::Evaluate { x, source: Source::Bo })
+    }
+
+    /// Answers the open query. `Ok(Some(x_user))`: evaluate `x_user` (length `d`, user units)
+    /// and tell its value. `Ok(None)` for [`Feedback::Skip`]: call `next_step()` for this
+    /// episode's BO point. Errors (nothing changes, the query stays open): no query open, or
+    /// feedback of a kind the mode does not accept, of the wrong length, non-finite or out of
+    /// bounds (see [`Feedback::validate`]).
+    pub fn answer(&mut self, feedback: Feedback) -> Result<Option<Vec<f64>>> {
+        let Pending::Query { query } = &self.pending else {
+            return Err(out_of_order(
+                "answer",
+                "no query is open: answer only after next_step() returned Step::Query, and \
+                 only once",
+            ));
+        };
+        match query.validate(&feedback)? {
+            None => {
+                self.skipped.push(self.episode());
+                self.pending = Pending::Skipped;
+                Ok(None)
+            }
+            Some(interaction) => {
+                let x = interaction.x_user().to_vec();
+                let answer = Answer { query: query.clone(), feedback };
+                self.pending =
+                    Pending::Evaluate { x: x.clone(), source: Source::Dm, answer: Some(answer) };
+                Ok(Some(x))
+            }
+        }
+    }
+
+    /// Records the value `y` (finite, objective's sign) of the open point `x` (user units, the
+    /// point handed out within [`POINT_TOLERANCE`] of each range; the handed-out point is
+    /// recorded), then, after a DM episode, updates the proposal (eqs. 12-13). Errors
+    /// (nothing changes): no point open (e.g. told twice), another point, a non-finite value.
+    pub fn tell(&mut self, x: &[f64], y: f64) -> Result<()> {
+        let Pending::Evaluate { x: expected, source, answer } = &self.pending else {
+            return Err(out_of_order(
+                "tell",
+                "no point is waiting for a value: call next_step() (and answer() after a query) \
+                 first; each point is told exactly once",
+            ));
+        };
+        let space = self.optimizer.space();
+        if x.len() != expected.len() {
+            return Err(Error::LengthMismatch {
+                what: "the told x",
+                expected: expected.len(),
+                got: x.len(),
+            });
+        }
+        for (index, ((a, b), p)) in x.iter().zip(expected).zip(space.parameters()).enumerate() {
+            let close = (a - b).abs() <= POINT_TOLERANCE * p.width(); // false for NaN
+            if !close {
+                return Err(invalid(
+                    "x",
+                    format!(
+                        "coordinate {index} ('{}') = {a} differs from the open point's {b}; \
+                         tell the value of exactly the point next_step()/answer() handed out",
+                        p.name
+                    ),
+                ));
+            }
+        }
+        if !y.is_finite() {
+            return Err(ibo_core::Error::NonFiniteValue(y).into());
+        }
+        let mut proposal = self.proposal.clone();
+        if let Some(answer) = answer {
+            let interaction =
+                answer.query.validate(&answer.feedback)?.expect("skips are never stored");
+            proposal.update(space, &interaction)?;
+        }
+        let (x, source) = (expected.clone(), *source);
+        self.optimizer.tell(&x, y)?; // update_GP
+        self.proposal = proposal; // update_proposal (eqs. 12-13), after the GP as in Alg. 1
+        self.sources.push(source);
+        self.pending = Pending::Idle;
+        Ok(())
+    }
+
+    /// One whole episode: `next_step()`, the DM's answer if asked (`dm`), `evaluate(x)` and
+    /// `tell`. An invalid answer from `dm` is returned as an error with the query still open
+    /// (calling `run_episode` again asks the DM again). A non-finite value is an error with
+    /// the point still open.
+    pub fn run_episode(
+        &mut self,
+        mut evaluate: impl FnMut(&[f64]) -> f64,
+        dm: &mut dyn DecisionMaker,
+    ) -> Result<Episode> {
+        let episode = self.episode();
+        let (x, source, feedback) = match self.next_step()? {
+            Step::Evaluate { x, source } => (x, source, None),
+            Step::Query(query) => {
+                let feedback = dm.query(&query);
+                match self.answer(feedback.clone())? {
+                    Some(x) => (x, Source::Dm, Some(feedback)),
+                    None => match self.next_step()? {
+                        Step::Evaluate { x, source } => (x, source, Some(feedback)),
+                        Step::Query(_) => unreachable!("a skipped query is followed by BO"),
+                    },
+                }
+            }
+        };
+        let y = evaluate(&x);
+        self.tell(&x, y)?;
+        Ok(Episode { episode, x, y, source, feedback })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::feedback::FeedbackKind;
+    use ibo_core::{Acquisition, Direction, Space};
+
+    fn space() -> Space {
+        Space::from_bounds(&[(-5.0, 10.0), (0.0, 15.0), (-2.0, 2.0)]).unwrap()
+    }
+
+    /// A shifted sphere, minimized at `X_REF`.
+    const X_REF: [f64; 3] = [1.0, 2.0, 0.5];
+    fn objective(x: &[f64]) -> f64 {
+        x.iter().zip(X_REF).map(|(a, b)| (a - b).powi(2)).sum()
+    }
+
+    fn config(mode: Mode, metric: MetricConfig) -> SessionConfig {
+        let mut optimizer = OptimizerConfig::new(space());
+        optimizer.direction = Direction::Minimize;
+        optimizer.acquisition = Acquisition::Ei { kappa: 0.0 };
+        optimizer.initial_points = 4;
+        optimizer.candidates = 128;
+        optimizer.polish_starts = 0;
+        optimizer.seed = 7;
+        SessionConfig::new(optimizer, mode, metric)
+    }
+
+    fn dm() -> SimulatedDecisionMaker {
+        SimulatedDecisionMaker::builder(X_REF.to_vec()).seed(1).build(&space()).unwrap()
+    }
+
+    use crate::decision_maker::SimulatedDecisionMaker;
+
+    fn run(session: &mut InteractiveOptimizer, episodes: usize) {
+        let mut dm = dm();
+        for _ in 0..episodes {
+            session.run_episode(objective, &mut dm).unwrap();
+        }
+    }
+
+    fn restored(session: &InteractiveOptimizer) -> InteractiveOptimizer {
+        serde_json::from_str(&serde_json::to_string(session).unwrap()).unwrap()
+    }
+
+    /// Regular metric every 3, 4 initial points: episodes 0-3 are the design, the metric asks
+    /// at episodes 6 and 9 (multiples of 3 after the design), the rest are BO.
+    #[test]
+    fn sources_follow_the_metric_after_the_design() {
+        let mut session =
+            InteractiveOptimizer::new(config(Mode::Mixture, MetricConfig::Regular { every: 3 }))
+                .unwrap();
+        run(&mut session, 11);
+        use Source::*;
+        assert_eq!(session.sources(), &[Init, Init, Init, Init, Bo, Bo, Dm, Bo, Bo, Dm, Bo]);
+        assert_eq!(session.proposal().interactions(), 2);
+        assert_eq!(session.optimizer().observations().len(), 11);
+    }
+
+    /// The baseline never asks, whatever the metric (random with epsilon 0 would ask always).
+    #[test]
+    fn baseline_never_asks() {
+        let mut session = InteractiveOptimizer::new(config(
+            Mode::Baseline,
+            MetricConfig::Random { epsilon: 0.0 },
+        ))
+        .unwrap();
+        run(&mut session, 8);
+        assert!(session.sources().iter().all(|s| *s != Source::Dm));
+        assert_eq!(session.proposal().interactions(), 0);
+    }
+
+    /// The query shows `optimizer.best()` in the optimizer's direction (minimize here).
+    #[test]
+    fn query_shows_the_best_observation_in_the_direction() {
+        let mut session =
+            InteractiveOptimizer::new(config(Mode::Preference, MetricConfig::Regular { every: 5 }))
+                .unwrap();
+        run(&mut session, 5);
+        let Step::Query(query) = session.next_step().unwrap() else { panic!("episode 5 asks") };
+        let best = session.optimizer().best().unwrap();
+        let min = session.optimizer().observations().iter().map(|o| o.y).fold(f64::MAX, f64::min);
+        assert_eq!(query.x_best(), best.x.as_slice());
+        assert!((query.best_return() - min).abs() < 1e-300);
+        assert_eq!(query.allowed(), &[FeedbackKind::Preference]);
+    }
+
+    /// Save -> load -> next gives the identical point mid-BO, right after an interaction, and
+    /// with a query or a DM point open; the restored loop then runs identically.
+    #[test]
+    fn restored_loop_continues_identically() {
+        let mut session =
+            InteractiveOptimizer::new(config(Mode::Mixture, MetricConfig::Regular { every: 3 }))
+                .unwrap();
+        run(&mut session, 5); // mid-BO
+        let mut copy = restored(&session);
+        assert_eq!(copy.next_step().unwrap(), session.next_step().unwrap());
+        let (mut a, mut b) = (session.clone(), copy);
+        let mut dm = dm();
+        let mut dm_copy = dm.clone();
+        a.run_episode(objective, &mut dm).unwrap(); // finishes episode 5 (BO)
+        b.run_episode(objective, &mut dm_copy).unwrap();
+
+        // Episode 6 asks: restore with the query open, then with the DM's point open.
+        let Step::Query(query) = a.next_step().unwrap() else { panic!("episode 6 asks") };
+        let mut with_query = restored(&a);
+        assert_eq!(with_query.next_step().unwrap(), Step::Query(query.clone()));
+        let feedback = dm.query(&query);
+        let x_user = a.answer(feedback.clone()).unwrap().unwrap();
+        let mut with_point = restored(&a);
+        assert_eq!(with_query.answer(feedback).unwrap().unwrap(), x_user);
+        assert_eq!(
+            with_point.next_step().unwrap(),
+            Step::Evaluate { x: x_user.clone(), source: Source::Dm }
+        );
+        let y = objective(&x_user);
+        for s in [&mut a, &mut with_query, &mut with_point] {
+            s.tell(&x_user, y).unwrap();
+        }
+        // Right after the interaction: the proposal is updated and the next BO point agrees.
+        let mut after = restored(&a);
+        let expected = a.next_step().unwrap();
+        assert_eq!(after.next_step().unwrap(), expected);
+        assert_eq!(with_query.next_step().unwrap(), expected);
+        assert_eq!(with_point.next_step().unwrap(), expected);
+        assert_eq!(after.proposal(), a.proposal());
+        assert_eq!(a.proposal().interactions(), 1);
+    }
+
+    /// Bad answers are rejected with the named problem and change nothing; the query can then
+    /// be answered correctly.
+    #[test]
+    fn bad_answers_and_duplicate_calls_change_nothing() {
+        let mut session =
+            InteractiveOptimizer::new(config(Mode::Mixture, MetricConfig::Regular { every: 5 }))
+                .unwrap();
+        // Out of order before anything is open.
+        let err = session.tell(&[0.0, 0.0, 0.0], 1.0).unwrap_err().to_string();
+        assert!(err.contains("next_step()"), "{err}");
+        assert!(session.answer(Feedback::Skip).unwrap_err().to_string().contains("no query"));
+        run(&mut session, 5);
+        let Step::Query(query) = session.next_step().unwrap() else { panic!("episode 5 asks") };
+        let before = serde_json::to_string(&session).unwrap();
+        let x = query.x_best().to_vec();
+        let bad = [
+            Feedback::Shaping { x_user: vec![1.0, 2.0] },
+            Feedback::Shaping { x_user: vec![1.0, f64::NAN, 0.0] },
+            Feedback::Shaping { x_user: vec![11.0, 2.0, 0.0] },
+            Feedback::Mixture { x_user: x.clone(), preferred: vec![true; 2] },
+            Feedback::Preference { preferred: vec![true, false, true, false] },
+        ];
+        let expected =
+            ["3 parameters", "not a finite number", "outside its bounds", "mask", "mask"];
+        for (feedback, message) in bad.into_iter().zip(expected) {
+            let err = session.answer(feedback).unwrap_err().to_string();
+            assert!(err.contains(message), "{err}");
+            assert_eq!(serde_json::to_string(&session).unwrap(), before, "state changed");
+        }
+        // Telling while the query is open is out of order.
+        assert!(session.tell(&x, 1.0).is_err());
+        // A valid answer, then bad tells: another point, NaN, a duplicate tell.
+        let x_user = session
+            .answer(Feedback::Mixture { x_user: x.clone(), preferred: vec![true, false, false] })
+            .unwrap()
+            .unwrap();
+        assert!(session.answer(Feedback::Skip).is_err(), "answered twice");
+        let before = serde_json::to_string(&session).unwrap();
+        let mut other = x_user.clone();
+        other[0] += if other[0] > 0.0 { -1.0 } else { 1.0 };
+        assert!(session.tell(&other, 1.0).unwrap_err().to_string().contains("differs"));
+        assert!(session.tell(&x_user, f64::NAN).unwrap_err().to_string().contains("not a finite"));
+        assert!(session.tell(&x_user[..2], 1.0).is_err());
+        assert_eq!(serde_json::to_string(&session).unwrap(), before, "state changed");
+        session.tell(&x_user, objective(&x_user)).unwrap();
+        assert!(session.tell(&x_user, 1.0).is_err(), "told twice");
+        assert_eq!(session.sources().len(), 6);
+        assert_eq!(session.proposal().interactions(), 1);
+    }
+
+    /// A skipped query falls back to a BO step: logged as `bo`, listed as skipped, the
+    /// proposal unchanged; the metric is not consulted again in that episode.
+    #[test]
+    fn skip_falls_back_to_a_bo_step() {
+        let mut session =
+            InteractiveOptimizer::new(config(Mode::Shaping, MetricConfig::Regular { every: 5 }))
+                .unwrap();
+        run(&mut session, 5);
+        assert!(matches!(session.next_step().unwrap(), Step::Query(_)));
+        assert_eq!(session.answer(Feedback::Skip).unwrap(), None);
+        let Step::Evaluate { x, source } = session.next_step().unwrap() else { panic!() };
+        assert_eq!(source, Source::Bo);
+        session.tell(&x, objective(&x)).unwrap();
+        assert_eq!(session.sources()[5], Source::Bo);
+        assert_eq!(session.skipped(), &[5]);
+        assert_eq!(session.proposal().interactions(), 0);
+    }
+
+    #[test]
+    fn invalid_settings_are_rejected_when_built() {
+        let cases = [
+            MetricConfig::Random { epsilon: 1.5 },
+            MetricConfig::Regular { every: 0 },
+            MetricConfig::Improvement { window: 0, threshold: 0.01 },
+        ];
+        for metric in cases {
+            assert!(InteractiveOptimizer::new(config(Mode::Mixture, metric)).is_err());
+        }
+        let mut c = config(Mode::Mixture, MetricConfig::regular());
+        c.optimizer.candidates = 0;
+        assert!(InteractiveOptimizer::new(c).is_err());
+    }
+}
