@@ -165,12 +165,14 @@ pub fn summarize(values: &[f64]) -> Summary {
     Summary { mean, median, sd, ci_half_width }
 }
 
-/// The optimizer settings of every condition but the library default: EI, no polishing.
+/// The optimizer settings of every condition but the library default: EI, candidates only
+/// from the (PEI) proposal, no polishing: the paper's sampling scheme.
 fn paper_config(space: &Space, args: &CompareArgs, seed: u64) -> OptimizerConfig {
     let mut config = OptimizerConfig::new(space.clone());
     config.direction = Direction::Minimize;
     config.acquisition = Acquisition::Ei { kappa: 0.0 };
     config.polish_starts = 0;
+    config.local_candidates = 0;
     config.initial_points = args.init;
     config.candidates = args.candidates;
     config.seed = seed;

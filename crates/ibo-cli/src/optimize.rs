@@ -64,6 +64,10 @@ pub struct OptimizeArgs {
     /// Candidates per ask.
     #[arg(long, default_value_t = 1024)]
     pub candidates: usize,
+    /// Extra candidates per ask around the best observations (0: candidates only from the
+    /// sampler, the paper's scheme).
+    #[arg(long, default_value_t = 256)]
+    pub local_candidates: usize,
     /// Candidates polished by L-BFGS per ask (0: pure sampling, the paper's scheme).
     #[arg(long, default_value_t = 4)]
     pub polish_starts: usize,
@@ -266,6 +270,7 @@ fn setup(args: &OptimizeArgs) -> Result<Setup> {
     config.initial_points = args.init;
     config.candidates = args.candidates;
     config.polish_starts = args.polish_starts;
+    config.local_candidates = args.local_candidates;
     config.polish_iterations = args.polish_iterations;
     config.seed = args.seed;
     config.validate()?;

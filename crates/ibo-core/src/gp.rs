@@ -137,6 +137,11 @@ impl GaussianProcess {
         &self.hyper
     }
 
+    /// The training targets, length `n`.
+    pub fn targets(&self) -> &[f64] {
+        &self.targets
+    }
+
     /// Number of training points `n`.
     pub fn len(&self) -> usize {
         self.targets.len()

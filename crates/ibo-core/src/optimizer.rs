@@ -380,11 +380,8 @@ impl Optimizer {
     ) -> Vec<f64> {
         let dim = self.config.space.dim();
         let acquisition = self.config.acquisition.for_polishing();
-        let best = (0..model.n)
-            .map(|i| {
-                self.config.direction.sign() * (self.observations[i].y - model.offset) / model.scale
-            })
-            .fold(f64::NEG_INFINITY, f64::max);
+        // The incumbent f(x*) of eqs. 5-6: the best observed (standardized) value.
+        let best = model.gp.targets().iter().copied().fold(f64::NEG_INFINITY, f64::max);
         let polish_box = sampler.polish_box(dim);
         let mut candidates = sampler.sample(self.config.candidates, dim, rng);
         if self.config.local_candidates > 0 {
