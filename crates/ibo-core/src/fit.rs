@@ -191,7 +191,7 @@ pub fn fit_hyperparameters(
     // A warm start is near the optimum: a short first step and few evaluations track it.
     let lbfgs = LbfgsOptions {
         max_iterations: iterations,
-        max_evaluations: if full { 3 * iterations } else { 2 * iterations + 1 },
+        max_evaluations: if full { 3 * iterations } else { iterations + 2 },
         gradient_tolerance: 1e-5,
         value_tolerance: 1e-8,
         memory: 8,
