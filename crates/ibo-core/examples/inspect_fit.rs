@@ -17,7 +17,13 @@ fn main() {
         if i % 20 == 19 {
             let h = opt.hyperparameters().unwrap();
             let ls: Vec<String> = h.lengthscales.iter().map(|l| format!("{l:.2}")).collect();
-            println!("{i}: best {:.3} s2 {:.3} noise {:.2e} l [{}]", opt.best().unwrap().y, h.signal_variance, h.noise_variance, ls.join(" "));
+            println!(
+                "{i}: best {:.3} s2 {:.3} noise {:.2e} l [{}]",
+                opt.best().unwrap().y,
+                h.signal_variance,
+                h.noise_variance,
+                ls.join(" ")
+            );
         }
     }
 }

@@ -2,11 +2,13 @@
 //! dimension-scaled log-normal prior on the lengthscales) with L-BFGS in log space.
 
 use crate::error::{invalid, Result};
-use crate::gp::log_marginal_likelihood_with_gradient;
+use crate::gp::marginal_likelihood_terms;
 use crate::kernel::{Hyperparameters, Kernel};
 use crate::lbfgs::{minimize, LbfgsOptions};
+use crate::linalg::Cholesky;
 use crate::rng::Rng;
 use serde::{Deserialize, Serialize};
+use std::cell::RefCell;
 
 /// How hyperparameters are fitted. Bounds are in natural units: lengthscales in unit-cube
 /// coordinates, variances in standardized output units.
@@ -130,6 +132,8 @@ pub struct Fit {
     pub objective: f64,
     /// Total marginal-likelihood evaluations spent.
     pub evaluations: usize,
+    /// The Cholesky factor of the training covariance at the fitted hyperparameters.
+    pub cholesky: Cholesky,
 }
 
 /// Where a fit starts.
@@ -159,15 +163,23 @@ pub fn fit_hyperparameters(
     };
     let n = targets.len().max(1) as f64;
     let bounds = options.log_bounds(dim);
+    // The factor at the lowest objective value seen: L-BFGS only accepts decreasing steps, so
+    // this is the factor at the point the best start returns.
+    let lowest: RefCell<Option<(f64, Vec<f64>, Cholesky)>> = RefCell::new(None);
     let objective = |theta: &[f64]| -> Option<(f64, Vec<f64>)> {
         let hyper = Hyperparameters::from_log(theta);
-        let (lml, mut grad) =
-            log_marginal_likelihood_with_gradient(kernel, &hyper, inputs, targets, dim).ok()?;
+        let (lml, mut grad, cholesky) =
+            marginal_likelihood_terms(kernel, &hyper, inputs, targets, dim).ok()?;
         let (lp, gp) = log_prior(options, theta, dim);
         for (g, p) in grad.iter_mut().zip(&gp) {
             *g = -(*g + p) / n;
         }
-        Some((-(lml + lp) / n, grad))
+        let value = -(lml + lp) / n;
+        let mut lowest = lowest.borrow_mut();
+        if value.is_finite() && lowest.as_ref().is_none_or(|(v, _, _)| value < *v) {
+            *lowest = Some((value, theta.to_vec(), cholesky));
+        }
+        Some((value, grad))
     };
     let warm = warm_start.filter(|h| h.lengthscales.len() == dim).map(|h| h.to_log());
     let full = full || warm.is_none();
@@ -213,5 +225,10 @@ pub fn fit_hyperparameters(
             .into(),
     })?;
     let hyperparameters = Hyperparameters::from_log(&theta);
-    Ok(Fit { hyperparameters, objective: -best_value * n, evaluations })
+    let cholesky = match lowest.into_inner() {
+        Some((_, t, c)) if t == theta => c,
+        // Not reached while the minimizer returns its lowest point; refactor to be safe.
+        _ => marginal_likelihood_terms(kernel, &hyperparameters, inputs, targets, dim)?.2,
+    };
+    Ok(Fit { hyperparameters, objective: -best_value * n, evaluations, cholesky })
 }

@@ -103,6 +103,34 @@ impl GaussianProcess {
         Ok(gp)
     }
 
+    /// Conditions the GP on data whose training covariance at `hyper` has already been
+    /// factored (by [`marginal_likelihood_terms`] during a fit). The factor must be that of
+    /// exactly these inputs and hyperparameters.
+    pub(crate) fn from_factor(
+        kernel: Kernel,
+        hyper: Hyperparameters,
+        inputs: Vec<f64>,
+        targets: Vec<f64>,
+        dim: usize,
+        cholesky: Cholesky,
+    ) -> Result<Self> {
+        check_hyper(&hyper, dim)?;
+        assert_eq!(cholesky.dim(), targets.len(), "factor of a different training set");
+        let inv_lengthscales = hyper.lengthscales.iter().map(|l| 1.0 / l).collect();
+        let mut gp = Self {
+            kernel,
+            hyper,
+            inv_lengthscales,
+            dim,
+            inputs,
+            targets,
+            cholesky,
+            alpha: Vec::new(),
+        };
+        gp.update_alpha();
+        Ok(gp)
+    }
+
     fn update_alpha(&mut self) {
         let mut alpha = self.targets.clone();
         self.cholesky.solve_in_place(&mut alpha);
@@ -252,6 +280,19 @@ pub fn log_marginal_likelihood_with_gradient(
     targets: &[f64],
     dim: usize,
 ) -> Result<(f64, Vec<f64>)> {
+    let (lml, grad, _) = marginal_likelihood_terms(kernel, hyper, inputs, targets, dim)?;
+    Ok((lml, grad))
+}
+
+/// [`log_marginal_likelihood_with_gradient`] that also hands back the Cholesky factor of the
+/// training covariance, so that a fit can condition its final GP without refactoring.
+pub(crate) fn marginal_likelihood_terms(
+    kernel: Kernel,
+    hyper: &Hyperparameters,
+    inputs: &[f64],
+    targets: &[f64],
+    dim: usize,
+) -> Result<(f64, Vec<f64>, Cholesky)> {
     check_hyper(hyper, dim)?;
     let n = targets.len();
     let s2 = hyper.signal_variance;
@@ -304,5 +345,5 @@ pub fn log_marginal_likelihood_with_gradient(
     }
     grad[dim] = 0.5 * signal;
     grad[dim + 1] = 0.5 * hyper.noise_variance * trace_w;
-    Ok((lml, grad))
+    Ok((lml, grad, fw.cholesky))
 }

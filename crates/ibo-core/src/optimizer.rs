@@ -261,12 +261,13 @@ impl Optimizer {
             if full {
                 full_fit_at = n;
             }
-            let gp = GaussianProcess::new(
+            let gp = GaussianProcess::from_factor(
                 self.config.kernel,
                 fit.hyperparameters.clone(),
                 inputs,
                 targets,
                 self.config.space.dim(),
+                fit.cholesky,
             )?;
             (Model { gp, n, offset, scale }, fit.hyperparameters, true)
         } else {
