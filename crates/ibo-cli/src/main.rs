@@ -3,8 +3,11 @@
 mod bench;
 mod compare;
 mod env;
+mod experiment;
 mod external;
 mod optimize;
+mod ros2;
+mod serve;
 
 use clap::{Parser, Subcommand};
 
@@ -27,6 +30,16 @@ enum Command {
     Compare(compare::CompareArgs),
     /// Run one episode of an environment task, or replay an action sequence.
     Env(env::EnvArgs),
+    /// ROS2 nodes: `ibo ros2 env` runs an environment for an optimizer over ROS2 topics.
+    Ros2(ros2::Ros2Args),
+    /// Run an experiment config (many seeded runs of every condition) and write its report.
+    Experiment(experiment::ExperimentArgs),
+    /// Write the figures and the report of an experiment's results folder.
+    Report(experiment::ReportArgs),
+    /// Open the web GUI: run a session with you, in the browser, as the decision maker.
+    Serve(Box<serve::ServeArgs>),
+    /// Print a summary of a session file and export it as CSV or JSON.
+    Session(serve::SessionArgs),
 }
 
 fn main() {
@@ -36,6 +49,11 @@ fn main() {
         Command::Bench(args) => bench::run(args),
         Command::Compare(args) => compare::run(args),
         Command::Env(args) => env::run(args),
+        Command::Ros2(args) => ros2::run(args),
+        Command::Experiment(args) => experiment::run(args),
+        Command::Report(args) => experiment::report(args),
+        Command::Serve(args) => serve::run(*args),
+        Command::Session(args) => serve::run_session(args),
     };
     if let Err(error) = result {
         eprintln!("error: {error:#}");

@@ -15,8 +15,8 @@ use ibo_interactive::decision_maker::{DEFAULT_DIMS, DEFAULT_NOISE_SD, DEFAULT_ST
 use ibo_interactive::metric::{DEFAULT_EPSILON, DEFAULT_EVERY, DEFAULT_THRESHOLD, DEFAULT_WINDOW};
 use ibo_interactive::proposal::DEFAULT_PREFERENCE_VARIANCE;
 use ibo_interactive::{
-    Feedback, InteractiveOptimizer, MetricConfig, Mode, ProposalConfig, SessionConfig,
-    SimulatedDecisionMaker, Source,
+    DecisionMaker, Feedback, InteractiveOptimizer, MetricConfig, Mode, ProposalConfig,
+    SessionConfig, SimulatedDecisionMaker, Source,
 };
 use serde_json::json;
 use std::io::Write;
@@ -26,7 +26,11 @@ use std::time::{Duration, Instant};
 pub struct OptimizeArgs {
     /// Benchmark function to minimize (branin, hartmann3, hartmann6, ackley, rosenbrock, levy,
     /// sphere, styblinski-tang, rastrigin).
-    #[arg(long, conflicts_with = "objective_cmd", required_unless_present = "objective_cmd")]
+    #[arg(
+        long,
+        conflicts_with = "objective_cmd",
+        required_unless_present_any = ["objective_cmd", "env"]
+    )]
     pub function: Option<String>,
     /// Dimension for functions defined in any dimension.
     #[arg(long)]
@@ -85,6 +89,8 @@ pub struct OptimizeArgs {
     pub json: bool,
     #[command(flatten)]
     pub interactive: InteractiveArgs,
+    #[command(flatten)]
+    pub remote: crate::ros2::RemoteArgs,
 }
 
 /// The interactive settings of Algorithm 1 and the simulated decision maker (shared by
@@ -201,6 +207,8 @@ fn parse_point(text: &str) -> Result<Vec<f64>> {
 enum Objective {
     Function(Box<dyn TestFunction>),
     External(ExternalObjective),
+    /// `--env ros2`: an environment node over ROS2 topics.
+    Remote(crate::ros2::RemoteObjective),
 }
 
 /// Everything `run` needs, validated before anything runs.
@@ -208,8 +216,8 @@ struct Setup {
     config: OptimizerConfig,
     objective: Objective,
     interactive: Interactive,
-    /// The simulated DM, in an interactive mode.
-    dm: Option<SimulatedDecisionMaker>,
+    /// The DM (simulated, or over ROS2 with `--dm ros2`), in an interactive mode.
+    dm: Option<Box<dyn DecisionMaker>>,
 }
 
 /// Builds the optimizer configuration, the interactive settings and the objective from the
@@ -219,6 +227,7 @@ fn setup(args: &OptimizeArgs) -> Result<Setup> {
         bail!("--budget must be a positive number of evaluations, got {}", args.budget);
     }
     let interactive = args.interactive.validate()?;
+    let mut remote_ref = None;
     let (space, function, default_direction) = match (&args.function, &args.objective_cmd) {
         (Some(name), _) => {
             let f = by_name(name, args.dim)?;
@@ -249,13 +258,21 @@ fn setup(args: &OptimizeArgs) -> Result<Setup> {
             }
             (space, None, Direction::Maximize)
         }
+        (None, None) if args.remote.is_set() => {
+            let (space, x_ref) = args.remote.space(args.bounds.as_deref())?;
+            remote_ref = x_ref;
+            (space, None, Direction::Maximize)
+        }
         (None, None) => bail!("give --function NAME or --objective-cmd CMD"),
     };
-    let dm = if interactive.mode.is_interactive() {
-        let x_ref = function.as_ref().map(|f| f.minimizers()[0].clone());
-        Some(args.interactive.decision_maker(&space, x_ref)?)
-    } else {
+    let dm = if !interactive.mode.is_interactive() {
         None
+    } else if args.remote.remote_dm()? {
+        Some(args.remote.decision_maker()?)
+    } else {
+        let x_ref = function.as_ref().map(|f| f.minimizers()[0].clone()).or(remote_ref);
+        let dm: Box<dyn DecisionMaker> = Box::new(args.interactive.decision_maker(&space, x_ref)?);
+        Some(dm)
     };
     let mut config = OptimizerConfig::new(space);
     config.direction = if args.maximize {
@@ -280,6 +297,9 @@ fn setup(args: &OptimizeArgs) -> Result<Setup> {
             cmd,
             Duration::from_secs_f64(args.objective_timeout),
         )?),
+        (None, None) if args.remote.is_set() => {
+            Objective::Remote(args.remote.connect(config.space.dim())?)
+        }
         (None, None) => unreachable!("checked above"),
     };
     Ok(Setup { config, objective, interactive, dm })
@@ -295,6 +315,9 @@ impl Objective {
                 ext.evaluate(x, &extra)
                     .with_context(|| format!("evaluation {iteration} of the objective command"))
             }
+            Objective::Remote(remote) => remote
+                .evaluate(x)
+                .with_context(|| format!("evaluation {iteration} on the ROS2 environment")),
         }
     }
 }
@@ -352,7 +375,7 @@ pub fn run(args: OptimizeArgs) -> Result<()> {
             let session = run_interactive(
                 session_config,
                 &mut objective,
-                &mut dm,
+                dm.as_mut(),
                 budget,
                 args.json,
                 &mut out,
@@ -417,7 +440,7 @@ fn run_baseline(
 fn run_interactive(
     config: SessionConfig,
     objective: &mut Objective,
-    dm: &mut SimulatedDecisionMaker,
+    dm: &mut dyn DecisionMaker,
     budget: usize,
     json_lines: bool,
     out: &mut impl Write,

@@ -1,0 +1,95 @@
+//! `ibo experiment` and `ibo report`: thin front ends of `ibo-experiments`.
+
+use anyhow::{bail, Result};
+use clap::Args;
+use ibo_experiments::{run as run_experiment, write_report, Experiment, RunOptions};
+use std::path::PathBuf;
+
+#[derive(Args, Debug)]
+pub struct ExperimentArgs {
+    /// The experiment config (TOML), e.g. configs/cartpole.toml.
+    pub config: PathBuf,
+    /// Results folder (default: results/NAME with NAME the config's `name`).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Worker threads; runs are independent and the numbers do not depend on this.
+    #[arg(long, default_value_t = 2)]
+    pub jobs: usize,
+    /// Continue an interrupted experiment in --out (finished runs are kept, unfinished ones
+    /// rerun from their start).
+    #[arg(long)]
+    pub resume: bool,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct ReportArgs {
+    /// A results folder written by `ibo experiment`.
+    pub dir: PathBuf,
+    /// Where to write the report and figures (default: DIR).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Also export every episode as DIR/episodes.csv.
+    #[arg(long)]
+    pub csv: bool,
+}
+
+pub fn run(args: ExperimentArgs) -> Result<()> {
+    if args.jobs == 0 {
+        bail!("--jobs must be at least 1");
+    }
+    let experiment = Experiment::from_file(&args.config)?;
+    let text = std::fs::read_to_string(&args.config)?;
+    let out = args.out.unwrap_or_else(|| PathBuf::from("results").join(experiment.name()));
+    let mut options = RunOptions::new(args.jobs);
+    options.resume = args.resume;
+    options.progress = !args.quiet;
+    options.config_file = args.config.display().to_string();
+    options.config_text = text;
+    eprintln!(
+        "ibo experiment {}: {} conditions x {} runs x {} episodes into {}",
+        experiment.name(),
+        experiment.conditions.len(),
+        experiment.runs,
+        experiment.episodes,
+        out.display()
+    );
+    let outcome = run_experiment(&experiment, &out, &options)?;
+    if outcome.runs_skipped > 0 || outcome.rows_discarded > 0 {
+        eprintln!(
+            "resumed: {} runs were already finished; {} episode rows of unfinished runs were \
+             discarded and those runs ran again",
+            outcome.runs_skipped, outcome.rows_discarded
+        );
+    }
+    eprintln!("{} runs finished in {:.1} s", outcome.runs_finished, outcome.wall_seconds);
+    if !outcome.complete {
+        bail!("the experiment stopped before every run finished; rerun with --resume");
+    }
+    let store = ibo_experiments::Store::open(&out)?;
+    let names: Vec<String> = store
+        .meta("parameter_names")?
+        .and_then(|s| serde_json::from_str(&s).ok())
+        .unwrap_or_default();
+    store.export_csv(&out.join("episodes.csv"), &names)?;
+    let files = write_report(&out, &out)?;
+    println!("{}", files.markdown.display());
+    Ok(())
+}
+
+pub fn report(args: ReportArgs) -> Result<()> {
+    let out = args.out.clone().unwrap_or_else(|| args.dir.clone());
+    if args.csv {
+        let store = ibo_experiments::Store::open_existing(&args.dir)?;
+        let names: Vec<String> = store
+            .meta("parameter_names")?
+            .and_then(|s| serde_json::from_str(&s).ok())
+            .unwrap_or_default();
+        store.export_csv(&args.dir.join("episodes.csv"), &names)?;
+    }
+    let files = write_report(&args.dir, &out)?;
+    println!("{}", files.markdown.display());
+    Ok(())
+}

@@ -1,0 +1,211 @@
+//! `ibo optimize --env ros2` end to end, with the environment in another process that it
+//! reaches only over DDS: `ibo ros2 env` (also crashing and restarting mid-session), and a
+//! Python robot on Eclipse Cyclone DDS (tools/ros2/cyclone_robot.py), an independent DDS
+//! implementation that ROS2 ships. Each test re-executes itself inside a private network
+//! namespace of its own (`ibo_ros2::network::run_test_isolated`).
+//!
+//! Run with `cargo test -p ibo-cli --features ros2 --test ros2` (scripts/ros2-test.sh, which
+//! also installs the pinned `cyclonedds` for the interop test).
+#![cfg(feature = "ros2")]
+
+use ibo_ros2::network::run_test_isolated;
+use serde_json::Value;
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+fn ibo() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_ibo"))
+}
+
+/// `ibo optimize --env ros2 ...args --json` in the background.
+fn optimizer(namespace: &str, args: &[&str]) -> Child {
+    ibo()
+        .args(["optimize", "--env", "ros2", "--namespace", namespace, "--json"])
+        .args(["--candidates", "128", "--seed", "2", "--episode-timeout", "30"])
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+fn environment_node(namespace: &str, args: &[&str]) -> Child {
+    ibo()
+        .args(["ros2", "env", "--env", "cartpole", "--namespace", namespace])
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+/// Waits for `child` (killing it after `limit`) and returns its output.
+fn finish(mut child: Child, limit: Duration, what: &str) -> Output {
+    let start = Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if start.elapsed() > limit {
+            child.kill().unwrap();
+            let output = child.wait_with_output().unwrap();
+            panic!(
+                "{what} did not finish in {limit:?}\n--- stdout\n{}\n--- stderr\n{}",
+                String::from_utf8_lossy(&output.stdout),
+                String::from_utf8_lossy(&output.stderr)
+            );
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child.wait_with_output().unwrap()
+}
+
+fn json_lines(output: &Output) -> Vec<Value> {
+    String::from_utf8_lossy(&output.stdout)
+        .lines()
+        .map(|line| serde_json::from_str(line).unwrap())
+        .collect()
+}
+
+fn numbers(value: &Value) -> Vec<f64> {
+    value.as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect()
+}
+
+/// Every evaluation line of the optimizer: `budget` of them, iterations 1..=budget once
+/// each, and `y` is exactly what `expected(x)` computes here (a float64 crosses DDS
+/// unchanged), so no return was attributed to another episode's parameters.
+fn check_evaluations(lines: &[Value], budget: usize, expected: impl Fn(&[f64]) -> f64) {
+    assert_eq!(lines.len(), budget + 1, "{lines:?}");
+    for (i, line) in lines[..budget].iter().enumerate() {
+        assert_eq!(line["iteration"], i + 1);
+        let x = numbers(&line["x"]);
+        let y = line["y"].as_f64().unwrap();
+        assert_eq!(y.to_bits(), expected(&x).to_bits(), "iteration {}: x {x:?}", i + 1);
+    }
+    assert_eq!(lines[budget]["summary"], true);
+}
+
+fn cartpole_return(x: &[f64]) -> f64 {
+    let task = ibo_envs::task("cartpole").unwrap();
+    task.evaluate(x, task.reference_seed()).unwrap().episode_return
+}
+
+fn stdout_lines_with(output: &Output, needle: &str) -> usize {
+    String::from_utf8_lossy(&output.stdout).lines().filter(|l| l.contains(needle)).count()
+}
+
+/// Two processes, one session: 8 episodes of CartPole, each run once by the node.
+#[test]
+fn optimizer_and_environment_node_talk_over_dds() {
+    if !run_test_isolated("optimizer_and_environment_node_talk_over_dds") {
+        return;
+    }
+    let optimizer = optimizer("/e2e", &["--ros2-task", "cartpole", "--budget", "8", "--init", "4"]);
+    let node = environment_node("/e2e", &["--episodes", "8"]);
+    let out = finish(optimizer, Duration::from_secs(120), "ibo optimize");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    check_evaluations(&json_lines(&out), 8, cartpole_return);
+    let node_out = finish(node, Duration::from_secs(30), "ibo ros2 env");
+    assert!(node_out.status.success(), "{}", String::from_utf8_lossy(&node_out.stderr));
+    assert_eq!(stdout_lines_with(&node_out, ": return "), 8);
+}
+
+/// The node dies after 3 episodes with the 4th open; a new node starts. The optimizer sends
+/// the open episode again when the new node subscribes (the resend interval, 600 s, never
+/// fires), the session completes with 9 evaluations, each recorded once and with its own
+/// return, and the two nodes ran 3 + 6 episodes.
+#[test]
+fn a_crashed_environment_node_is_replaced_mid_session() {
+    if !run_test_isolated("a_crashed_environment_node_is_replaced_mid_session") {
+        return;
+    }
+    let args = ["--ros2-task", "cartpole", "--budget", "9", "--init", "4"];
+    let optimizer = optimizer("/restart", &[&args[..], &["--resend-interval", "600"]].concat());
+    let first = environment_node("/restart", &["--crash-after", "3"]);
+    let first_out = finish(first, Duration::from_secs(60), "the first ibo ros2 env");
+    assert_eq!(first_out.status.code(), Some(3), "{}", String::from_utf8_lossy(&first_out.stderr));
+    assert_eq!(stdout_lines_with(&first_out, ": return "), 3);
+    let second = environment_node("/restart", &["--episodes", "6"]);
+    let out = finish(optimizer, Duration::from_secs(120), "ibo optimize");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    check_evaluations(&json_lines(&out), 9, cartpole_return);
+    assert!(stderr.contains("(re)joined; sent episode"), "{stderr}");
+    let second_out = finish(second, Duration::from_secs(30), "the second ibo ros2 env");
+    assert!(second_out.status.success());
+    assert_eq!(stdout_lines_with(&second_out, ": return "), 6);
+}
+
+/// The reference objective of tools/ros2/cyclone_robot.py, in the same operation order.
+fn robot_objective(x: &[f64]) -> f64 {
+    let target = [0.3, -0.2];
+    let mut total = 0.0;
+    for (i, value) in x.iter().enumerate() {
+        let delta = value - target.get(i).copied().unwrap_or(0.0);
+        total += delta * delta;
+    }
+    -total
+}
+
+/// The robot is Python on Cyclone DDS, with ROS2's topic and type names; it is the
+/// environment and, through NS/dm/query and NS/dm/answer, the decision maker. 12 episodes,
+/// the DM asked every 3rd after the initial design.
+#[test]
+fn a_cyclonedds_robot_completes_a_session() {
+    if !run_test_isolated("a_cyclonedds_robot_completes_a_session") {
+        return;
+    }
+    let probe = Command::new("python3").args(["-c", "import cyclonedds"]).output().unwrap();
+    assert!(
+        probe.status.success(),
+        "python3 cannot import cyclonedds: run scripts/ros2-test.sh, which installs \
+         cyclonedds==11.0.1\n{}",
+        String::from_utf8_lossy(&probe.stderr)
+    );
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/../../tools/ros2/cyclone_robot.py");
+    let robot = Command::new("python3")
+        .args([script, "--namespace", "/interop", "--episodes", "12", "--answer-queries"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let args = ["--bounds", "-1:1,-1:1", "--budget", "12", "--init", "4", "--mode", "mixture"];
+    let dm = ["--every", "3", "--dm", "ros2", "--dm-timeout", "30"];
+    let optimizer = optimizer("/interop", &[&args[..], &dm[..]].concat());
+    let out = finish(optimizer, Duration::from_secs(120), "ibo optimize");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let lines = json_lines(&out);
+    check_evaluations(&lines, 12, robot_objective);
+    let robot_out = finish(robot, Duration::from_secs(30), "cyclone_robot.py");
+    assert!(robot_out.status.success(), "{}", String::from_utf8_lossy(&robot_out.stderr));
+    let robot_lines = json_lines(&robot_out);
+    let summary = robot_lines.last().unwrap();
+    assert_eq!(summary["episodes"], 12);
+    let interactions = lines[12]["interactions"].as_u64().unwrap();
+    assert!(interactions >= 1);
+    assert_eq!(summary["answered"].as_u64().unwrap(), interactions);
+    // Each DM episode evaluated the robot's answer exactly.
+    let answers: Vec<Vec<f64>> = robot_lines
+        .iter()
+        .filter(|l| l.get("query_id").is_some())
+        .map(|l| numbers(&l["x_user"]))
+        .collect();
+    let dm_points: Vec<Vec<f64>> =
+        lines[..12].iter().filter(|l| l["source"] == "dm").map(|l| numbers(&l["x"])).collect();
+    assert_eq!(dm_points, answers);
+}
+
+/// In the host's namespace (not re-executed) the CLI refuses to start DDS and says why.
+#[test]
+fn the_cli_refuses_the_host_network() {
+    if std::env::var_os(ibo_ros2::network::ISOLATED_VAR).is_some()
+        || ibo_ros2::network::interfaces().unwrap() == ["lo"]
+        || std::env::var_os(ibo_ros2::network::NETWORK_VAR).is_some()
+    {
+        return; // not in the host's namespace, or told to allow it
+    }
+    let out = ibo()
+        .args(["optimize", "--env", "ros2", "--bounds", "0:1", "--budget", "2"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("refusing to start DDS"), "{stderr}");
+}

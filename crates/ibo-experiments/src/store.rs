@@ -1,0 +1,272 @@
+//! The results database: one SQLite file, `results.sqlite`, in the results folder.
+//!
+//! Tables:
+//! - `meta(key, value)`: `config_json` (the config's fingerprint, see
+//!   [`crate::Experiment::fingerprint`]), `config_toml` (the file as written), `config_file`,
+//!   `parameter_names` (JSON array), `wall_seconds` (summed over invocations), `jobs`.
+//! - `episodes(condition, run, episode, source, parameters, return_value, best_so_far,
+//!   seconds)`, primary key `(condition, run, episode)`: one row per finished episode, written
+//!   as it finishes (its own transaction). `source` is `init` (the quasi-random design), `bo`
+//!   or `dm`; `parameters` a JSON array in user units; `best_so_far` the best return up to and
+//!   including this episode; `seconds` the episode's wall time (ask + DM + evaluation).
+//! - `runs(condition, run, seed, seconds)`: a run is finished once its row exists. Rows of
+//!   `episodes` without one belong to an interrupted run; [`Store::discard_unfinished`] deletes
+//!   them before a resumed experiment runs that run again from its start (the numbers are the
+//!   same: runs are deterministic).
+
+use crate::error::{io, Error, Result};
+use rusqlite::{params, Connection, OptionalExtension};
+use std::collections::HashSet;
+use std::path::{Path, PathBuf};
+
+/// The database file inside a results folder.
+pub const DATABASE: &str = "results.sqlite";
+
+/// One finished episode.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EpisodeRecord {
+    /// The condition's name.
+    pub condition: String,
+    /// 0-based run index.
+    pub run: usize,
+    /// 0-based episode index.
+    pub episode: usize,
+    /// `init`, `bo` or `dm`.
+    pub source: String,
+    /// The evaluated parameters (user units).
+    pub parameters: Vec<f64>,
+    /// J(theta).
+    pub episode_return: f64,
+    /// Best return so far in this run.
+    pub best_so_far: f64,
+    /// Wall time of the episode.
+    pub seconds: f64,
+}
+
+/// An open results database.
+pub struct Store {
+    connection: Connection,
+    file: PathBuf,
+}
+
+impl Store {
+    /// Opens (creating if needed) `DIR/results.sqlite` and its tables.
+    pub fn open(dir: &Path) -> Result<Self> {
+        std::fs::create_dir_all(dir).map_err(io(dir))?;
+        let file = dir.join(DATABASE);
+        let connection = Connection::open(&file)
+            .map_err(|source| Error::Store { file: file.clone(), source })?;
+        let store = Self { connection, file };
+        store.execute_batch(
+            "PRAGMA journal_mode = WAL;
+             PRAGMA synchronous = NORMAL;
+             PRAGMA busy_timeout = 5000;
+             CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
+             CREATE TABLE IF NOT EXISTS episodes (
+                 condition TEXT NOT NULL,
+                 run INTEGER NOT NULL,
+                 episode INTEGER NOT NULL,
+                 source TEXT NOT NULL CHECK (source IN ('init', 'bo', 'dm')),
+                 parameters TEXT NOT NULL,
+                 return_value REAL NOT NULL,
+                 best_so_far REAL NOT NULL,
+                 seconds REAL NOT NULL,
+                 PRIMARY KEY (condition, run, episode));
+             CREATE TABLE IF NOT EXISTS runs (
+                 condition TEXT NOT NULL,
+                 run INTEGER NOT NULL,
+                 seed TEXT NOT NULL,
+                 seconds REAL NOT NULL,
+                 PRIMARY KEY (condition, run));",
+        )?;
+        Ok(store)
+    }
+
+    /// Opens an existing database read-mostly (for reports); errors if there is none.
+    pub fn open_existing(dir: &Path) -> Result<Self> {
+        if !dir.join(DATABASE).is_file() {
+            return Err(Error::NoResults {
+                dir: dir.to_path_buf(),
+                reason: format!("no {DATABASE}"),
+            });
+        }
+        Self::open(dir)
+    }
+
+    /// The database file.
+    pub fn file(&self) -> &Path {
+        &self.file
+    }
+
+    fn wrap(&self, source: rusqlite::Error) -> Error {
+        Error::Store { file: self.file.clone(), source }
+    }
+
+    fn execute_batch(&self, sql: &str) -> Result<()> {
+        self.connection.execute_batch(sql).map_err(|e| self.wrap(e))
+    }
+
+    /// A `meta` value.
+    pub fn meta(&self, key: &str) -> Result<Option<String>> {
+        self.connection
+            .query_row("SELECT value FROM meta WHERE key = ?1", [key], |r| r.get(0))
+            .optional()
+            .map_err(|e| self.wrap(e))
+    }
+
+    /// Sets a `meta` value.
+    pub fn set_meta(&self, key: &str, value: &str) -> Result<()> {
+        self.connection
+            .execute(
+                "INSERT INTO meta (key, value) VALUES (?1, ?2)
+                 ON CONFLICT(key) DO UPDATE SET value = excluded.value",
+                params![key, value],
+            )
+            .map(|_| ())
+            .map_err(|e| self.wrap(e))
+    }
+
+    /// Whether any episode or run is stored.
+    pub fn has_results(&self) -> Result<bool> {
+        let n: i64 = self
+            .connection
+            .query_row(
+                "SELECT (SELECT COUNT(*) FROM episodes) + (SELECT COUNT(*) FROM runs)",
+                [],
+                |r| r.get(0),
+            )
+            .map_err(|e| self.wrap(e))?;
+        Ok(n > 0 || self.meta("config_json")?.is_some())
+    }
+
+    /// Records one episode (its own transaction: durable once this returns). A duplicate
+    /// `(condition, run, episode)` is an error, never a second row.
+    pub fn insert_episode(&self, e: &EpisodeRecord) -> Result<()> {
+        let parameters = serde_json::to_string(&e.parameters).expect("numbers serialize");
+        self.connection
+            .prepare_cached(
+                "INSERT INTO episodes (condition, run, episode, source, parameters, \
+                 return_value, best_so_far, seconds) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)",
+            )
+            .and_then(|mut s| {
+                s.execute(params![
+                    e.condition,
+                    e.run as i64,
+                    e.episode as i64,
+                    e.source,
+                    parameters,
+                    e.episode_return,
+                    e.best_so_far,
+                    e.seconds
+                ])
+            })
+            .map(|_| ())
+            .map_err(|err| self.wrap(err))
+    }
+
+    /// Marks a run finished.
+    pub fn finish_run(&self, condition: &str, run: usize, seed: u64, seconds: f64) -> Result<()> {
+        self.connection
+            .execute(
+                "INSERT INTO runs (condition, run, seed, seconds) VALUES (?1, ?2, ?3, ?4)",
+                params![condition, run as i64, format!("{seed:#018x}"), seconds],
+            )
+            .map(|_| ())
+            .map_err(|e| self.wrap(e))
+    }
+
+    /// The finished `(condition, run)` pairs.
+    pub fn finished_runs(&self) -> Result<HashSet<(String, usize)>> {
+        let mut statement =
+            self.connection.prepare("SELECT condition, run FROM runs").map_err(|e| self.wrap(e))?;
+        let rows = statement
+            .query_map([], |r| Ok((r.get::<_, String>(0)?, r.get::<_, i64>(1)? as usize)))
+            .map_err(|e| self.wrap(e))?;
+        rows.collect::<std::result::Result<_, _>>().map_err(|e| self.wrap(e))
+    }
+
+    /// Deletes the episodes of runs that did not finish; returns how many rows went.
+    pub fn discard_unfinished(&self) -> Result<usize> {
+        self.connection
+            .execute(
+                "DELETE FROM episodes WHERE NOT EXISTS (SELECT 1 FROM runs \
+                 WHERE runs.condition = episodes.condition AND runs.run = episodes.run)",
+                [],
+            )
+            .map_err(|e| self.wrap(e))
+    }
+
+    /// Every episode of finished runs, ordered by condition, run, episode.
+    pub fn episodes(&self) -> Result<Vec<EpisodeRecord>> {
+        let mut statement = self
+            .connection
+            .prepare(
+                "SELECT e.condition, e.run, e.episode, e.source, e.parameters, e.return_value, \
+                 e.best_so_far, e.seconds FROM episodes e JOIN runs r \
+                 ON r.condition = e.condition AND r.run = e.run \
+                 ORDER BY e.condition, e.run, e.episode",
+            )
+            .map_err(|e| self.wrap(e))?;
+        let rows = statement
+            .query_map([], |r| {
+                let parameters: String = r.get(4)?;
+                Ok(EpisodeRecord {
+                    condition: r.get(0)?,
+                    run: r.get::<_, i64>(1)? as usize,
+                    episode: r.get::<_, i64>(2)? as usize,
+                    source: r.get(3)?,
+                    parameters: serde_json::from_str(&parameters).unwrap_or_default(),
+                    episode_return: r.get(5)?,
+                    best_so_far: r.get(6)?,
+                    seconds: r.get(7)?,
+                })
+            })
+            .map_err(|e| self.wrap(e))?;
+        rows.collect::<std::result::Result<_, _>>().map_err(|e| self.wrap(e))
+    }
+
+    /// Number of episode rows (finished or not).
+    pub fn episode_rows(&self) -> Result<usize> {
+        self.connection
+            .query_row("SELECT COUNT(*) FROM episodes", [], |r| r.get::<_, i64>(0))
+            .map(|n| n as usize)
+            .map_err(|e| self.wrap(e))
+    }
+
+    /// Writes every episode of finished runs as CSV: `condition,run,episode,source,return,
+    /// best_so_far,seconds` and one column per parameter (named from `parameter_names`).
+    pub fn export_csv(&self, path: &Path, parameter_names: &[String]) -> Result<()> {
+        let mut out = String::from("condition,run,episode,source,return,best_so_far,seconds");
+        for name in parameter_names {
+            out.push(',');
+            out.push_str(&csv_field(name));
+        }
+        out.push('\n');
+        for e in self.episodes()? {
+            out.push_str(&format!(
+                "{},{},{},{},{},{},{:.6}",
+                csv_field(&e.condition),
+                e.run,
+                e.episode,
+                e.source,
+                e.episode_return,
+                e.best_so_far,
+                e.seconds
+            ));
+            for p in &e.parameters {
+                out.push_str(&format!(",{p}"));
+            }
+            out.push('\n');
+        }
+        std::fs::write(path, out).map_err(io(path))
+    }
+}
+
+/// Quotes a CSV field when it holds a comma, a quote or a line break.
+pub fn csv_field(text: &str) -> String {
+    if text.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", text.replace('"', "\"\""))
+    } else {
+        text.to_string()
+    }
+}

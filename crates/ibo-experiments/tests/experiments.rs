@@ -1,0 +1,303 @@
+//! End-to-end tests of the runner, the store and the report on a tiny CartPole experiment.
+
+use ibo_experiments::store::EpisodeRecord;
+use ibo_experiments::{run, write_report, Error, Experiment, RunOptions, Store};
+use std::path::{Path, PathBuf};
+
+/// A tiny experiment: 3 baselines-ish conditions and 2 IBO conditions, 2 runs of 12 episodes.
+const TINY: &str = r#"
+name = "tiny"
+seed = 7
+episodes = 12
+runs = 2
+
+[task]
+environment = "cartpole"
+representation = "state_basis"
+
+[optimizer]
+initial_points = 4
+candidates = 32
+
+[baselines]
+acquisitions = ["ei", "ucb"]
+pi_kappa = 0.01
+ucb_lambda = 2.0
+strong = true
+
+[interaction]
+modes = ["shaping", "mixture"]
+metrics = ["regular"]
+regular = { every = 4 }
+
+[decision_maker]
+dims = 2
+step = 0.5
+noise_sd = 0.02
+"#;
+
+fn tiny() -> Experiment {
+    Experiment::from_toml(TINY, "tiny.toml").unwrap()
+}
+
+fn fresh_dir(name: &str) -> PathBuf {
+    let dir =
+        std::env::temp_dir().join(format!("ibo-experiments-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+/// Every row without its wall time (the only number that is not reproducible).
+fn rows(dir: &Path) -> Vec<EpisodeRecord> {
+    let mut rows = Store::open_existing(dir).unwrap().episodes().unwrap();
+    for r in &mut rows {
+        r.seconds = 0.0;
+    }
+    rows
+}
+
+#[test]
+fn tiny_experiment_end_to_end() {
+    let experiment = tiny();
+    assert_eq!(experiment.conditions.len(), 5);
+    let dir = fresh_dir("end-to-end");
+    let outcome = run(&experiment, &dir, &RunOptions::new(2)).unwrap();
+    assert!(outcome.complete);
+    assert_eq!(outcome.runs_finished, 10);
+    let rows = rows(&dir);
+    assert_eq!(rows.len(), 5 * 2 * 12);
+    // Sources: 4 design episodes, then BO, with the DM at episodes 4 and 8 (every 4).
+    let shaping: Vec<&str> = rows
+        .iter()
+        .filter(|r| r.condition == "shaping-regular" && r.run == 0)
+        .map(|r| r.source.as_str())
+        .collect();
+    let mut expected = vec!["init"; 4];
+    expected.extend(["dm", "bo", "bo", "bo", "dm", "bo", "bo", "bo"]);
+    assert_eq!(shaping, expected);
+    // best_so_far is the running maximum of the returns.
+    for run in rows.chunks(12) {
+        let mut best = f64::NEG_INFINITY;
+        for r in run {
+            best = best.max(r.episode_return);
+            assert!((r.best_so_far - best).abs() < 1e-12);
+            assert_eq!(r.parameters.len(), 15);
+        }
+    }
+    // The report.
+    let files = write_report(&dir, &dir).unwrap();
+    let report = std::fs::read_to_string(&files.markdown).unwrap();
+    for needle in [
+        "| baseline EI | 2 |",
+        "| mixture / regular IM | 2 | 2.0 |",
+        "## The paper's claims",
+        "Mann-Whitney",
+        "![(b) shaping",
+    ] {
+        assert!(report.contains(needle), "missing {needle:?} in\n{report}");
+    }
+    for stem in ["shaping", "mixture", "baselines", "final-returns"] {
+        let png = std::fs::read(dir.join(format!("{stem}.png"))).unwrap();
+        assert_eq!(&png[1..4], b"PNG", "{stem}");
+        assert!(png.len() < 250_000, "{stem}.png is {} bytes", png.len());
+        let svg = std::fs::read_to_string(dir.join(format!("{stem}.svg"))).unwrap();
+        assert!(
+            svg.starts_with("<svg")
+                && svg.contains("final best return") == (stem == "final-returns")
+        );
+    }
+    assert!(!dir.join("preference.png").exists(), "no preference condition, no panel");
+    let csv = std::fs::read_to_string(dir.join("final_returns.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 10);
+    let store = Store::open_existing(&dir).unwrap();
+    store.export_csv(&dir.join("episodes.csv"), &["a,b".to_string()]).unwrap();
+    let episodes = std::fs::read_to_string(dir.join("episodes.csv")).unwrap();
+    assert!(episodes.starts_with("condition,run,episode,source,return,best_so_far,seconds,\"a,b\""));
+    assert_eq!(episodes.lines().count(), 1 + 120);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The same config and seed give the same numbers with 1 and with 2 worker threads.
+#[test]
+fn numbers_do_not_depend_on_jobs() {
+    let experiment = tiny();
+    let (one, two) = (fresh_dir("jobs-1"), fresh_dir("jobs-2"));
+    run(&experiment, &one, &RunOptions::new(1)).unwrap();
+    run(&experiment, &two, &RunOptions::new(2)).unwrap();
+    assert_eq!(rows(&one), rows(&two));
+    // Another seed gives other numbers.
+    let other = Experiment::from_toml(&TINY.replace("seed = 7", "seed = 8"), "other.toml").unwrap();
+    let three = fresh_dir("jobs-seed");
+    run(&other, &three, &RunOptions::new(2)).unwrap();
+    assert_ne!(rows(&one), rows(&three));
+    for d in [one, two, three] {
+        std::fs::remove_dir_all(d).unwrap();
+    }
+}
+
+/// An interrupted experiment resumes without redoing finished runs and without duplicates,
+/// and ends with exactly the rows of an uninterrupted one.
+#[test]
+fn resume_after_an_interruption() {
+    let experiment = tiny();
+    let dir = fresh_dir("resume");
+    let mut options = RunOptions::new(2);
+    options.stop_after_episodes = Some(30); // two runs and a half
+    let first = run(&experiment, &dir, &options).unwrap();
+    assert!(!first.complete);
+    let store = Store::open_existing(&dir).unwrap();
+    let finished = store.finished_runs().unwrap().len();
+    assert!((1..10).contains(&finished), "{finished} runs finished");
+    assert!(store.episode_rows().unwrap() > finished * 12, "an unfinished run left rows");
+    drop(store);
+
+    // Without --resume the folder is refused.
+    let err = run(&experiment, &dir, &RunOptions::new(2)).unwrap_err();
+    assert!(matches!(err, Error::AlreadyExists { .. }), "{err}");
+    assert!(err.to_string().contains("--resume"), "{err}");
+
+    let mut resume = RunOptions::new(2);
+    resume.resume = true;
+    let second = run(&experiment, &dir, &resume).unwrap();
+    assert!(second.complete);
+    assert_eq!(second.runs_skipped, finished);
+    assert_eq!(second.runs_finished, 10 - finished);
+    assert!(second.rows_discarded > 0);
+    let resumed = rows(&dir);
+    assert_eq!(resumed.len(), 120, "no duplicate and no missing rows");
+
+    let reference = fresh_dir("resume-reference");
+    run(&experiment, &reference, &RunOptions::new(1)).unwrap();
+    assert_eq!(resumed, rows(&reference));
+
+    // Resuming a finished experiment does nothing.
+    let third = run(&experiment, &dir, &resume).unwrap();
+    assert!(third.complete && third.runs_finished == 0 && third.runs_skipped == 10);
+    assert_eq!(rows(&dir).len(), 120);
+    for d in [dir, reference] {
+        std::fs::remove_dir_all(d).unwrap();
+    }
+}
+
+/// `--resume` refuses the results of another config and names what differs.
+#[test]
+fn resume_refuses_another_config() {
+    let dir = fresh_dir("mismatch");
+    let mut options = RunOptions::new(2);
+    options.stop_after_episodes = Some(5);
+    run(&tiny(), &dir, &options).unwrap();
+    let before = Store::open_existing(&dir).unwrap().episode_rows().unwrap();
+    let other = Experiment::from_toml(
+        &TINY.replace("runs = 2", "runs = 3").replace("step = 0.5", "step = 0.25"),
+        "other.toml",
+    )
+    .unwrap();
+    options.resume = true;
+    options.stop_after_episodes = None;
+    let err = run(&other, &dir, &options).unwrap_err();
+    let message = err.to_string();
+    assert!(matches!(err, Error::ConfigMismatch { .. }), "{message}");
+    assert!(message.contains("runs") && message.contains("decision_maker.step"), "{message}");
+    assert!(message.contains("never mixes"), "{message}");
+    assert_eq!(Store::open_existing(&dir).unwrap().episode_rows().unwrap(), before);
+    // Comments and formatting do not make a different config.
+    let reformatted = format!("# a comment\n{}", TINY.replace("runs = 2", "runs   =   2"));
+    let same = Experiment::from_toml(&reformatted, "same.toml").unwrap();
+    assert!(run(&same, &dir, &options).unwrap().complete);
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+/// Bad configs are rejected before anything runs, naming the file, the key and what is
+/// allowed.
+#[test]
+fn bad_configs_are_rejected_with_the_key_and_what_is_allowed() {
+    let cases: Vec<(String, Vec<&str>)> = vec![
+        (
+            TINY.replace("runs = 2", "runs = 2\nepisodez = 3"),
+            vec!["unknown field `episodez`", "expected one of"],
+        ),
+        (
+            TINY.replace("noise_sd = 0.02", "noise_sd = 0.02\ncolour = 1"),
+            vec!["unknown field `colour`", "`dims`, `step`, `noise_sd`"],
+        ),
+        (
+            TINY.replace("\"cartpole\"", "\"cartpol\""),
+            vec!["`task.environment`", "cartpole, reacher, panda"],
+        ),
+        (
+            TINY.replace("\"state_basis\"", "\"dmp\""),
+            vec!["`task.representation`", "\"state_basis\""],
+        ),
+        (
+            TINY.replace("[\"shaping\", \"mixture\"]", "[\"shaping\", \"mix\"]"),
+            vec!["`interaction.modes[1]`", "preference, shaping, mixture"],
+        ),
+        (
+            TINY.replace("[\"regular\"]", "[\"regularly\"]"),
+            vec!["`interaction.metrics[0]`", "random, regular, improvement"],
+        ),
+        (
+            TINY.replace("[\"ei\", \"ucb\"]", "[\"ei\", \"ucb2\"]"),
+            vec!["`baselines.acquisitions[1]`", "ei, pi, ucb"],
+        ),
+        (
+            TINY.replace("[\"ei\", \"ucb\"]", "[\"ucb\"]"),
+            vec!["`baselines.acquisitions`", "include \"ei\""],
+        ),
+        (TINY.replace("runs = 2\n", ""), vec!["missing field `runs`"]),
+        (TINY.replace("candidates = 32\n", ""), vec!["missing field `candidates`"]),
+        (TINY.replace("runs = 2", "runs = 0"), vec!["`runs` = 0", "at least 1"]),
+        (TINY.replace("episodes = 12", "episodes = -5"), vec!["`episodes` = -5", "at least 1"]),
+        (
+            TINY.replace("every = 4", "every = 0"),
+            vec!["`interaction.regular.every` = 0", "at least 1"],
+        ),
+        (
+            TINY.replace("regular = { every = 4 }", ""),
+            vec!["`interaction.regular` = missing", "regular = { every = 25 }"],
+        ),
+        (TINY.replace("dims = 2", "dims = 16"), vec!["`decision_maker.dims` = 16", "1..=15"]),
+        (TINY.replace("step = 0.5", "step = 1.5"), vec!["`decision_maker.step` = 1.5", "(0, 1]"]),
+        (
+            TINY.replace("ucb_lambda = 2.0", "ucb_lambda = -1.0"),
+            vec!["`baselines.ucb_lambda`", ">= 0"],
+        ),
+        (TINY.replace("seed = 7", "seed = \"seven\""), vec!["seed = \"seven\"", "expected u64"]),
+    ];
+    for (text, needles) in cases {
+        let err = Experiment::from_toml(&text, "configs/bad.toml").unwrap_err().to_string();
+        assert!(err.starts_with("configs/bad.toml: "), "{err}");
+        for needle in needles {
+            assert!(err.contains(needle), "missing {needle:?} in: {err}");
+        }
+    }
+    let missing = Experiment::from_file(Path::new("/nonexistent/config.toml")).unwrap_err();
+    assert!(missing.to_string().contains("/nonexistent/config.toml"), "{missing}");
+}
+
+/// The shipped configs parse, and have the sizes the paper's figures have.
+#[test]
+fn shipped_configs_are_valid() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs");
+    let expect = [("cartpole", 150, 25, 13), ("reacher", 50, 25, 13), ("panda", 50, 10, 13)];
+    for (name, episodes, runs, conditions) in expect {
+        let e = Experiment::from_file(&root.join(format!("{name}.toml"))).unwrap();
+        assert_eq!(
+            (e.episodes, e.runs, e.conditions.len()),
+            (episodes, runs, conditions),
+            "{name}"
+        );
+        assert_eq!(e.name(), name);
+    }
+    let quick = Experiment::from_file(&root.join("quick.toml")).unwrap();
+    assert_eq!(quick.conditions.len(), 13);
+    assert_eq!(ibo_experiments::config::representation_kind(&quick.task()), "state_basis");
+}
+
+/// A report of a folder without results says what to run.
+#[test]
+fn report_without_results_says_what_to_run() {
+    let dir = fresh_dir("empty");
+    let err = write_report(&dir, &dir).unwrap_err().to_string();
+    assert!(err.contains("ibo experiment"), "{err}");
+}

@@ -1,0 +1,240 @@
+//! What a session is: the task, the episode budget and Algorithm 1's configuration, validated
+//! once when built ([`SpecRequest::build`]) and stored as the first record of a session file.
+
+use crate::error::{invalid, Error, Result};
+use ibo_core::{Direction, OptimizerConfig, Parameter, Rng, Space};
+use ibo_envs::Task;
+use ibo_interactive::{InteractiveOptimizer, MetricConfig, Mode, ProposalConfig, SessionConfig};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Stream index mixed with the session seed for the evaluation seeds ([`evaluation_seed`]), so
+/// that they never share draws with the optimizer or the metric.
+pub const EVALUATION_STREAM: u64 = 0x4556_414c; // "EVAL"
+
+/// The episode seed of episode `episode` (0-based) of a session seeded with `seed`: the start
+/// state of its rollout (CartPole's random start) is drawn from it.
+pub fn evaluation_seed(seed: u64, episode: usize) -> u64 {
+    Rng::stream(seed ^ EVALUATION_STREAM, episode as u64).next_u64()
+}
+
+/// A validated session: the task name, the number of episodes and the loop's configuration.
+/// The search space is the task's parameter bounds, maximized (returns).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SessionSpec {
+    /// Task name (`cartpole`, `reacher`, `panda`).
+    pub env: String,
+    /// Total number of episodes (evaluations) of the session, >= 1.
+    pub episodes: usize,
+    /// Algorithm 1's configuration (optimizer, mode, metric, proposal).
+    pub session: SessionConfig,
+}
+
+impl SessionSpec {
+    /// The task this session optimizes.
+    pub fn task(&self) -> Result<Task> {
+        Ok(ibo_envs::task(&self.env)?)
+    }
+
+    /// A fresh loop for this spec.
+    pub fn new_optimizer(&self) -> Result<InteractiveOptimizer> {
+        Ok(InteractiveOptimizer::new(self.session.clone())?)
+    }
+
+    /// The session seed (the optimizer's; the metric and the evaluations use streams of it).
+    pub fn seed(&self) -> u64 {
+        self.session.optimizer.seed
+    }
+}
+
+/// The paper's episode budget per task (Figs. 2-4: 150 for CartPole, 50 for Reacher and the
+/// robot).
+pub fn default_episodes(env: &str) -> usize {
+    if env == "cartpole" {
+        150
+    } else {
+        50
+    }
+}
+
+/// The settings a user asks for; `None` means "the default" for a new session and "as stored"
+/// when resuming one.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SpecRequest {
+    /// Task name; default `cartpole`.
+    pub env: Option<String>,
+    /// Default [`Mode::Mixture`].
+    pub mode: Option<Mode>,
+    /// Default the regular metric at its default period.
+    pub metric: Option<MetricConfig>,
+    /// Default [`default_episodes`].
+    pub episodes: Option<usize>,
+    /// Quasi-random initial design points; default 10.
+    pub initial_points: Option<usize>,
+    /// Acquisition candidates per ask; default the optimizer's (1024).
+    pub candidates: Option<usize>,
+    /// Default 0.
+    pub seed: Option<u64>,
+    /// sigma_pref of eq. 9 (unit-cube variance); default the proposal's.
+    pub sigma_pref: Option<f64>,
+}
+
+impl SpecRequest {
+    /// A new session's spec: the given settings, defaults for the rest, all validated (the
+    /// error names the flag).
+    pub fn build(&self) -> Result<SessionSpec> {
+        let env = self.env.clone().unwrap_or_else(|| "cartpole".to_string());
+        let task = ibo_envs::task(&env).map_err(|e| invalid("--env", e.to_string()))?;
+        let mode = self.mode.unwrap_or(Mode::Mixture);
+        if !mode.is_interactive() {
+            return Err(invalid(
+                "--mode",
+                "the baseline never asks the decision maker; use `ibo optimize` for it, or \
+                 choose preference, shaping or mixture",
+            ));
+        }
+        let metric = self.metric.clone().unwrap_or_else(MetricConfig::regular);
+        metric.build().map_err(|e| invalid("--metric", e.to_string()))?;
+        let episodes = self.episodes.unwrap_or_else(|| default_episodes(&env));
+        if episodes == 0 {
+            return Err(invalid("--episodes", "must be at least 1"));
+        }
+        let parameters = task
+            .parameter_bounds()
+            .into_iter()
+            .map(|(name, lower, upper)| Parameter::new(name, lower, upper))
+            .collect();
+        let space = Space::new(parameters).map_err(|e| invalid("--env", e.to_string()))?;
+        let mut optimizer = OptimizerConfig::new(space);
+        optimizer.direction = Direction::Maximize;
+        optimizer.initial_points = self.initial_points.unwrap_or(10);
+        if let Some(candidates) = self.candidates {
+            optimizer.candidates = candidates;
+        }
+        optimizer.seed = self.seed.unwrap_or(0);
+        optimizer.validate().map_err(|e| invalid("--candidates", e.to_string()))?;
+        let mut proposal = ProposalConfig::default();
+        if let Some(variance) = self.sigma_pref {
+            proposal = ProposalConfig::builder()
+                .preference_variance(variance)
+                .build()
+                .map_err(|e| invalid("--sigma-pref", e.to_string()))?;
+        }
+        let spec = SessionSpec {
+            env,
+            episodes,
+            session: SessionConfig { optimizer, mode, metric, proposal },
+        };
+        InteractiveOptimizer::new(spec.session.clone())
+            .map_err(|e| invalid("(session settings)", e.to_string()))?;
+        Ok(spec)
+    }
+
+    /// When resuming `stored` (from `path`): every setting given must equal the stored one.
+    pub fn check_against(&self, stored: &SessionSpec, path: &Path) -> Result<()> {
+        let mismatch = |flag: &'static str, stored: String, given: String| {
+            Err(Error::ConfigMismatch { path: path.to_path_buf(), flag, stored, given })
+        };
+        let config = &stored.session;
+        if let Some(env) = &self.env {
+            if *env != stored.env {
+                return mismatch("--env", stored.env.clone(), env.clone());
+            }
+        }
+        if let Some(mode) = self.mode {
+            if mode != config.mode {
+                return mismatch("--mode", config.mode.to_string(), mode.to_string());
+            }
+        }
+        if let Some(metric) = &self.metric {
+            if *metric != config.metric {
+                return mismatch("--metric", format!("{:?}", config.metric), format!("{metric:?}"));
+            }
+        }
+        if let Some(episodes) = self.episodes {
+            if episodes != stored.episodes {
+                return mismatch("--episodes", stored.episodes.to_string(), episodes.to_string());
+            }
+        }
+        let optimizer = &config.optimizer;
+        if let Some(n) = self.initial_points {
+            if n != optimizer.initial_points {
+                return mismatch("--init", optimizer.initial_points.to_string(), n.to_string());
+            }
+        }
+        if let Some(n) = self.candidates {
+            if n != optimizer.candidates {
+                return mismatch("--candidates", optimizer.candidates.to_string(), n.to_string());
+            }
+        }
+        if let Some(seed) = self.seed {
+            if seed != optimizer.seed {
+                return mismatch("--seed", optimizer.seed.to_string(), seed.to_string());
+            }
+        }
+        if let Some(variance) = self.sigma_pref {
+            let stored_variance = config.proposal.preference_variance();
+            if variance.to_bits() != stored_variance.to_bits() {
+                return mismatch("--sigma-pref", stored_variance.to_string(), variance.to_string());
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_the_paper_cartpole_session() {
+        let spec = SpecRequest::default().build().unwrap();
+        assert_eq!(spec.env, "cartpole");
+        assert_eq!(spec.episodes, 150, "paper, Fig. 2: 150 episodes");
+        assert_eq!(spec.session.mode, Mode::Mixture);
+        assert_eq!(spec.session.optimizer.space.dim(), 15, "paper: 15 CartPole parameters");
+        assert_eq!(spec.session.optimizer.direction, Direction::Maximize);
+    }
+
+    #[test]
+    fn bad_settings_name_their_flag() {
+        let cases = [
+            (SpecRequest { env: Some("pong".into()), ..Default::default() }, "--env"),
+            (SpecRequest { mode: Some(Mode::Baseline), ..Default::default() }, "--mode"),
+            (SpecRequest { episodes: Some(0), ..Default::default() }, "--episodes"),
+            (SpecRequest { candidates: Some(0), ..Default::default() }, "--candidates"),
+            (SpecRequest { sigma_pref: Some(-1.0), ..Default::default() }, "--sigma-pref"),
+            (
+                SpecRequest {
+                    metric: Some(MetricConfig::Regular { every: 0 }),
+                    ..Default::default()
+                },
+                "--metric",
+            ),
+        ];
+        for (request, flag) in cases {
+            let message = request.build().unwrap_err().to_string();
+            assert!(message.contains(flag), "{message}");
+        }
+    }
+
+    #[test]
+    fn resuming_accepts_equal_and_rejects_different_settings() {
+        let stored = SpecRequest::default().build().unwrap();
+        let path = Path::new("s.sqlite");
+        let same =
+            SpecRequest { env: Some("cartpole".into()), episodes: Some(150), ..Default::default() };
+        same.check_against(&stored, path).unwrap();
+        let other = SpecRequest { env: Some("panda".into()), ..Default::default() };
+        let message = other.check_against(&stored, path).unwrap_err().to_string();
+        assert!(message.contains("--env cartpole, not panda"), "{message}");
+    }
+
+    /// Seeds differ across episodes and sessions and are reproducible.
+    #[test]
+    fn evaluation_seeds_are_streams() {
+        assert_eq!(evaluation_seed(3, 7), evaluation_seed(3, 7));
+        assert_ne!(evaluation_seed(3, 7), evaluation_seed(3, 8));
+        assert_ne!(evaluation_seed(3, 7), evaluation_seed(4, 7));
+    }
+}

@@ -1,0 +1,256 @@
+//! The JSON API against an in-process server on 127.0.0.1: validation that changes nothing,
+//! 409 for an answered query, the token, the Host guard, the body limit, resume and the lock.
+
+mod common;
+
+use common::*;
+use ibo_web::{ServeOptions, Server, SessionStore, SqliteStore};
+use serde_json::{json, Value};
+use std::time::Instant;
+
+fn start(name: &str, episodes: usize) -> (Server, std::path::PathBuf) {
+    let path = temp_session(name);
+    let server = Server::start(ServeOptions::new(path.clone(), small_request(episodes))).unwrap();
+    (server, path)
+}
+
+fn answer_body(episode: u64, feedback: &ibo_interactive::Feedback) -> String {
+    json!({ "episode": episode, "feedback": feedback }).to_string()
+}
+
+/// Every malformed or invalid answer gets its 4xx with a message and leaves the state as it
+/// was; a valid answer is evaluated once, and the same answer again is refused with 409.
+#[test]
+fn bad_answers_change_nothing_and_a_query_is_answered_once() {
+    let (server, _) = start("validation", 12);
+    let address = server.address();
+    let state = wait_for_query(address);
+    let episode = state["status"]["query"]["episode"].as_u64().unwrap();
+    assert_eq!(episode, 3, "3 initial points, then the regular metric asks at episode 3");
+    let x = x_best(&state);
+    let mut short = x.clone();
+    short.pop();
+    let mut outside = x.clone();
+    outside[4] = 1.5;
+    let nan = format!(
+        r#"{{"episode": {episode}, "feedback": {{"kind": "shaping", "x_user": [NaN{}]}}}}"#,
+        ",0.0".repeat(14)
+    );
+    let shaping = |x_user: Vec<f64>| ibo_interactive::Feedback::Shaping { x_user };
+    let cases: Vec<(String, u16, &str)> = vec![
+        (r#"{"episode": 3, "feedback": "#.into(), 400, "not a valid answer"),
+        (nan, 400, "not a valid answer"),
+        (r#"{"episode": 3}"#.into(), 400, "missing field `feedback`"),
+        (answer_body(episode, &shaping(short)), 422, "14 entries but the search space has 15"),
+        (answer_body(episode, &shaping(outside)), 422, "outside its bounds [-1, 1]"),
+        (answer_body(episode + 1, &shaping(x.clone())), 409, "not open"),
+        (
+            format!(r#"{{"episode": {episode}, "feedback": {{"kind": "skip"}}, "extra": 1}}"#),
+            400,
+            "unknown field",
+        ),
+    ];
+    for (body, status, message) in &cases {
+        let response = post_json(address, "/api/answer", body);
+        assert_eq!(response.status, *status, "{body}: {}", response.body);
+        let error = response.json()["error"].as_str().unwrap().to_string();
+        assert!(error.contains(message), "{body}: {error}");
+        let now = get(address, "/api/state").json();
+        assert_eq!(now["history"], state["history"], "history changed after {body}");
+        assert_eq!(now["status"]["query"], state["status"]["query"], "query changed after {body}");
+    }
+    let plain = request(address, "POST", "/api/answer", &[("Content-Type", "text/plain")], b"{}");
+    assert_eq!(plain.status, 415, "{}", plain.body);
+    let huge = format!(r#"{{"episode": 3, "pad": "{}"}}"#, "x".repeat(100_000));
+    let too_large = post_json(address, "/api/answer", &huge);
+    assert_eq!(too_large.status, 413, "{}", too_large.body);
+    assert!(too_large.json()["error"].as_str().unwrap().contains("larger than the server accepts"));
+
+    let feedback = scripted_answer(&x);
+    let started = Instant::now();
+    let ok = post_json(address, "/api/answer", &answer_body(episode, &feedback));
+    let roundtrip_ms = started.elapsed().as_secs_f64() * 1e3;
+    assert_eq!(ok.status, 200, "{}", ok.body);
+    let outcome = ok.json();
+    assert_eq!(outcome["row"]["source"], "dm");
+    assert_eq!(outcome["row"]["feedback"], serde_json::to_value(&feedback).unwrap());
+    let evaluation_ms = outcome["evaluation_ms"].as_f64().unwrap();
+    let server_ms = outcome["server_ms"].as_f64().unwrap();
+    let build = if cfg!(debug_assertions) { "debug" } else { "release" };
+    println!(
+        "acknowledge latency ({build} build): round trip {roundtrip_ms:.2} ms, server \
+         {server_ms:.2} ms, rollout {evaluation_ms:.2} ms, overhead {:.2} ms",
+        roundtrip_ms - evaluation_ms
+    );
+    let again = post_json(address, "/api/answer", &answer_body(episode, &feedback));
+    assert_eq!(again.status, 409, "{}", again.body);
+    let history = get(address, "/api/episodes").json();
+    let dm = history.as_array().unwrap().iter().filter(|r| r["source"] == "dm").count();
+    assert_eq!(dm, 1, "the answer was applied exactly once");
+    server.shutdown();
+}
+
+/// With a token, every request without it is refused with 401, whichever route.
+#[test]
+fn a_token_is_required_on_every_request() {
+    let path = temp_session("token");
+    let mut options = ServeOptions::new(path, small_request(6));
+    options.token = Some("s3cret-token".into());
+    let server = Server::start(options).unwrap();
+    assert!(server.url().ends_with("/?token=s3cret-token"), "{}", server.url());
+    let address = server.address();
+    for route in ["/", "/app.js", "/openapi.json", "/api/state", "/api/events", "/api/episodes/0"] {
+        let response = get(address, route);
+        assert_eq!(response.status, 401, "{route}: {}", response.body);
+        assert!(response.body.contains("access token"), "{}", response.body);
+    }
+    let wrong =
+        request(address, "GET", "/api/state", &[("Authorization", "Bearer s3cret-tokem")], b"");
+    assert_eq!(wrong.status, 401);
+    let bearer =
+        request(address, "GET", "/api/state", &[("Authorization", "Bearer s3cret-token")], b"");
+    assert_eq!(bearer.status, 200, "{}", bearer.body);
+    let query = get(address, "/?token=s3cret-token");
+    assert_eq!(query.status, 200);
+    let cookie = query.header("set-cookie").expect("the page sets the token cookie");
+    assert!(
+        cookie.starts_with("ibo_token=s3cret-token;") && cookie.contains("HttpOnly"),
+        "{cookie}"
+    );
+    let with_cookie =
+        request(address, "GET", "/app.js", &[("Cookie", "ibo_token=s3cret-token")], b"");
+    assert_eq!(with_cookie.status, 200);
+    let post =
+        request(address, "POST", "/api/answer", &[("Content-Type", "application/json")], b"{}");
+    assert_eq!(post.status, 401);
+    server.shutdown();
+}
+
+/// A non-loopback host needs a token; a short token is refused; both before anything binds.
+#[test]
+fn exposed_hosts_need_a_token() {
+    let mut options = ServeOptions::new(temp_session("host"), small_request(6));
+    options.host = "0.0.0.0".into();
+    let message = Server::start(options.clone()).err().unwrap().to_string();
+    assert!(message.contains("--token"), "{message}");
+    options.token = Some("short".into());
+    let message = Server::start(options).err().unwrap().to_string();
+    assert!(message.contains("at least 8 characters"), "{message}");
+}
+
+/// Without a token, a request for another host name (DNS rebinding) is refused.
+#[test]
+fn a_foreign_host_header_is_refused() {
+    let (server, _) = start("host-header", 6);
+    let response = request(server.address(), "GET", "/api/state", &[("Host", "evil.example")], b"");
+    // Our client sends its own Host first; send a raw request with only the foreign one.
+    let _ = response;
+    use std::io::{Read, Write};
+    let mut stream = std::net::TcpStream::connect(server.address()).unwrap();
+    stream
+        .write_all(b"GET /api/state HTTP/1.1\r\nHost: evil.example\r\nConnection: close\r\n\r\n")
+        .unwrap();
+    let mut raw = String::new();
+    stream.read_to_string(&mut raw).unwrap();
+    assert!(raw.starts_with("HTTP/1.1 421"), "{raw}");
+    server.shutdown();
+}
+
+/// A second server on a file in use is refused with the lock error, and the first goes on.
+#[test]
+fn a_file_in_use_is_refused() {
+    let (server, path) = start("locked", 6);
+    let message =
+        Server::start(ServeOptions::new(path.clone(), small_request(6))).err().unwrap().to_string();
+    assert!(message.contains("in use by another running `ibo serve`"), "{message}");
+    assert_eq!(get(server.address(), "/api/session").status, 200);
+    server.shutdown();
+}
+
+/// Stop at an open query, restart: the same history and the same query; the full replay of
+/// the log reproduces the stored snapshot bit for bit; settings that differ are refused.
+#[test]
+fn a_restarted_server_resumes_exactly() {
+    let (server, path) = start("resume", 12);
+    let before = wait_for_query(server.address());
+    server.shutdown();
+    {
+        let store = SqliteStore::open(&path).unwrap();
+        let events = store.events().unwrap();
+        let replayed = ibo_web::replay(store.spec(), &events).unwrap();
+        let snapshot: Value =
+            serde_json::from_str(&store.snapshot().unwrap().unwrap().state).unwrap();
+        assert_eq!(serde_json::to_value(&replayed).unwrap(), snapshot, "replay == snapshot");
+    }
+    let mut other = small_request(12);
+    other.seed = Some(6);
+    let message = Server::start(ServeOptions::new(path.clone(), other)).err().unwrap().to_string();
+    assert!(message.contains("--seed 5, not 6"), "{message}");
+    let server = Server::start(ServeOptions::new(path, ibo_web::SpecRequest::default())).unwrap();
+    assert!(matches!(server.restored(), ibo_web::Restored::Snapshot { .. }));
+    let after = wait_for_query(server.address());
+    assert_eq!(after["history"], before["history"]);
+    assert_eq!(after["status"]["query"], before["status"]["query"]);
+    server.shutdown();
+}
+
+/// The served OpenAPI document lists every route the router has.
+#[test]
+fn the_openapi_document_lists_every_route() {
+    let (server, _) = start("openapi", 6);
+    let document = get(server.address(), "/openapi.json").json();
+    let paths = document["paths"].as_object().expect("paths");
+    for route in [
+        "/api/session",
+        "/api/state",
+        "/api/events",
+        "/api/episodes",
+        "/api/episodes/{episode}",
+        "/api/episodes/{episode}/rollout",
+        "/api/answer",
+        "/api/export",
+    ] {
+        assert!(paths.contains_key(route), "{route} is not documented");
+    }
+    let page = get(server.address(), "/");
+    assert_eq!(page.status, 200);
+    assert!(page.body.contains("<script src=\"app.js\">"));
+    server.shutdown();
+}
+
+/// The rollout endpoint re-runs an episode and reproduces its logged return; exports agree.
+#[test]
+fn rollouts_and_exports_reproduce_the_log() {
+    let (server, path) = start("export", 4);
+    let address = server.address();
+    let state = wait_for_query(address);
+    let rollout = get(address, "/api/episodes/1/rollout").json();
+    assert_eq!(rollout["return"], rollout["logged_return"]);
+    assert_eq!(rollout["trace"]["environment"], "cartpole");
+    assert_eq!(get(address, "/api/episodes/99").status, 404);
+    assert_eq!(get(address, "/api/episodes/x").status, 400);
+    let csv = get(address, "/api/export?format=csv").body;
+    let lines: Vec<&str> = csv.lines().collect();
+    assert!(lines[0].starts_with("episode,source,return,best_return,feedback,preferred,rbf w0,"));
+    assert_eq!(lines.len(), 1 + state["history"].as_array().unwrap().len());
+    let x = x_best(&state);
+    let ok = post_json(address, "/api/answer", &answer_body(3, &scripted_answer(&x)));
+    assert_eq!(ok.status, 200, "{}", ok.body);
+    wait_for(address, 120, |s| s["status"]["phase"] == "finished");
+    server.shutdown();
+    let store = SqliteStore::open(&path).unwrap();
+    let events = store.events().unwrap();
+    let summary = ibo_web::export::summary(store.spec(), store.info(), &events);
+    let expected_lines = [
+        "settings     mode mixture, metric regular (every 3 episodes), seed 5, 3 initial points",
+        "episodes     4 of 4 done",
+        "sources      3 init, 0 bo, 1 dm; 0 skipped queries",
+        "log          5 events",
+    ];
+    for line in expected_lines {
+        assert!(summary.contains(line), "{line:?} missing in\n{summary}");
+    }
+    let csv = ibo_web::export::csv(store.spec(), &events);
+    assert!(csv.lines().nth(4).unwrap().starts_with("3,dm,"), "{csv}");
+    assert!(csv.lines().nth(4).unwrap().contains(",mixture,2,"), "{csv}");
+}

@@ -1,0 +1,169 @@
+//! `kill -9` in the middle of a session: every acknowledged observation and answer survives,
+//! and the resumed session continues with the same next point. The server runs in a child
+//! process: this test binary re-executes itself with `IBO_CRASH_CHILD_SESSION` set, which
+//! makes `child_server` start a server and print its address; the parent kills it with
+//! SIGKILL (`Child::kill`) at chosen moments and restarts it on the same file.
+//!
+//! Expected values: an uninterrupted run of the same session with the same scripted answers,
+//! driven in-process through `InteractiveOptimizer` (the loop is deterministic, and the rollout
+//! seeds are `evaluation_seed(seed, episode)`), must equal the crashed run bit for bit.
+
+mod common;
+
+use common::*;
+use ibo_interactive::{InteractiveOptimizer, Step};
+use serde_json::{json, Value};
+use std::io::{BufRead, BufReader};
+use std::net::SocketAddr;
+use std::process::{Child, Command, Stdio};
+
+const EPISODES: usize = 10;
+const CHILD_ENV: &str = "IBO_CRASH_CHILD_SESSION";
+
+/// In the child: serve the session file named by the environment until killed.
+#[test]
+fn child_server() {
+    let Ok(path) = std::env::var(CHILD_ENV) else { return };
+    let options = ibo_web::ServeOptions::new(path.into(), small_request(EPISODES));
+    let server = ibo_web::Server::start(options).expect("the child server starts");
+    println!("LISTENING {}", server.address());
+    server.wait();
+}
+
+struct Running {
+    child: Child,
+    address: SocketAddr,
+}
+
+fn spawn(path: &std::path::Path) -> Running {
+    let mut child = Command::new(std::env::current_exe().unwrap())
+        .args(["--exact", "child_server", "--nocapture", "--test-threads", "1"])
+        .env(CHILD_ENV, path)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .unwrap();
+    let stdout = child.stdout.take().unwrap();
+    let mut lines = BufReader::new(stdout).lines();
+    let address = loop {
+        let line = lines.next().expect("the child prints its address").unwrap();
+        // libtest prints "test child_server ... " before the test's own output.
+        if let Some((_, address)) = line.split_once("LISTENING ") {
+            break address.trim().parse().unwrap();
+        }
+    };
+    Running { child, address }
+}
+
+/// A child is never left running, also when an assertion fails.
+impl Drop for Running {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn kill_9(mut running: Running) {
+    running.child.kill().unwrap(); // SIGKILL on Unix
+    running.child.wait().unwrap();
+}
+
+/// The uninterrupted run: the same loop, the same rollouts, the same scripted answers.
+fn reference() -> Vec<(Vec<f64>, f64, String)> {
+    let spec = small_request(EPISODES).build().unwrap();
+    let task = spec.task().unwrap();
+    let mut session = InteractiveOptimizer::new(spec.session.clone()).unwrap();
+    let mut rows = Vec::new();
+    while session.episode() < EPISODES {
+        let episode = session.episode();
+        let (x, source) = match session.next_step().unwrap() {
+            Step::Evaluate { x, source } => (x, source),
+            Step::Query(query) => {
+                let x = session.answer(scripted_answer(query.x_best())).unwrap().unwrap();
+                (x, ibo_interactive::Source::Dm)
+            }
+        };
+        let y = task.episode_return(&x, ibo_web::evaluation_seed(spec.seed(), episode)).unwrap();
+        session.tell(&x, y).unwrap();
+        rows.push((x, y, source.name().to_string()));
+    }
+    rows
+}
+
+fn history(state: &Value) -> Vec<Value> {
+    state["history"].as_array().unwrap().clone()
+}
+
+fn answer(address: SocketAddr, state: &Value) -> Value {
+    let episode = state["status"]["query"]["episode"].clone();
+    let body = json!({ "episode": episode, "feedback": scripted_answer(&x_best(state)) });
+    let response = post_json(address, "/api/answer", &body.to_string());
+    assert_eq!(response.status, 200, "{}", response.body);
+    response.json()["row"].clone()
+}
+
+/// Everything shown before the crash is there after it, unchanged.
+fn assert_kept(before: &[Value], after: &Value) {
+    let after = history(after);
+    assert!(
+        after.len() >= before.len(),
+        "lost episodes: {} before, {} after",
+        before.len(),
+        after.len()
+    );
+    assert_eq!(&after[..before.len()], before, "a shown episode changed across the crash");
+}
+
+#[test]
+fn kill_9_loses_nothing_acknowledged_and_keeps_the_next_point() {
+    if std::env::var(CHILD_ENV).is_ok() {
+        return;
+    }
+    let path = temp_session("crash");
+    let mut acknowledged = Vec::new();
+
+    // 1. Answer the first query, then kill while the optimizer runs the next episodes.
+    let server = spawn(&path);
+    let state = wait_for_query(server.address);
+    acknowledged.push(answer(server.address, &state));
+    let shown = wait_for(server.address, 120, |s| s["history"].as_array().unwrap().len() >= 5);
+    kill_9(server);
+
+    // 2. Restart: all shown episodes are there; wait for the second query and kill while it is
+    //    open; the restarted server asks the very same query.
+    let server = spawn(&path);
+    let open = wait_for_query(server.address);
+    assert_kept(&history(&shown), &open);
+    kill_9(server);
+    let server = spawn(&path);
+    let reopened = wait_for_query(server.address);
+    assert_eq!(reopened["status"]["query"], open["status"]["query"], "the next point changed");
+    assert_eq!(reopened["history"], open["history"]);
+
+    // 3. Answer it and kill right after the acknowledgement.
+    acknowledged.push(answer(server.address, &reopened));
+    kill_9(server);
+
+    // 4. Restart, answer the last query and let the session finish.
+    let server = spawn(&path);
+    let last = wait_for_query(server.address);
+    acknowledged.push(answer(server.address, &last));
+    let done = wait_for(server.address, 180, |s| s["status"]["phase"] == "finished");
+    kill_9(server);
+    let rows = history(&done);
+    for row in &acknowledged {
+        let episode = row["episode"].as_u64().unwrap() as usize;
+        assert_eq!(&rows[episode], row, "acknowledged episode {episode} changed or was lost");
+    }
+    let expected = reference();
+    assert_eq!(rows.len(), expected.len());
+    for (row, (x, y, source)) in rows.iter().zip(&expected) {
+        let got: Vec<f64> = serde_json::from_value(row["x"].clone()).unwrap();
+        let same = got.iter().zip(x).all(|(a, b)| a.to_bits() == b.to_bits());
+        assert!(same, "episode {}: x differs from the uninterrupted run", row["episode"]);
+        assert_eq!(row["y"].as_f64().unwrap().to_bits(), y.to_bits(), "episode {}", row["episode"]);
+        assert_eq!(row["source"], source.as_str());
+    }
+    let sources: Vec<&str> = rows.iter().map(|r| r["source"].as_str().unwrap()).collect();
+    assert_eq!(sources, ["init", "init", "init", "dm", "bo", "bo", "dm", "bo", "bo", "dm"]);
+}

@@ -1,0 +1,26 @@
+#!/usr/bin/env bash
+# The browser test of `ibo serve`: headless Chromium (Debian's package) driven by playwright-core.
+# Installs what is missing (chromium via apt-get, playwright-core via npm ci), builds the release
+# binary and runs tests/browser/gui.test.mjs with node's test runner. Screenshots go to
+# artifacts/browser/ (git-ignored).
+# Usage: ./scripts/browser-test.sh
+set -euo pipefail
+cd "$(dirname "$0")/.."
+if [ ! -x /usr/bin/chromium ]; then
+    echo "== installing chromium (Debian package)"
+    apt-get update
+    apt-get install -y chromium
+fi
+if ! command -v node >/dev/null || ! command -v npm >/dev/null; then
+    echo "== installing node and npm (Debian packages)"
+    apt-get update
+    apt-get install -y nodejs npm
+fi
+if [ ! -d tests/browser/node_modules/playwright-core ]; then
+    echo "== npm ci (tests/browser)"
+    (cd tests/browser && npm ci --no-audit --no-fund)
+fi
+echo "== cargo build --release -p ibo-cli"
+cargo build --release --locked -p ibo-cli
+echo "== browser test (headless chromium)"
+node --test --test-concurrency=1 tests/browser/gui.test.mjs
