@@ -9,9 +9,24 @@ use std::path::PathBuf;
 
 #[derive(Args, Debug)]
 pub struct ServeArgs {
-    /// cartpole | reacher | panda (default cartpole).
+    /// cartpole | reacher | panda (default cartpole), or `ros2`: episodes run on an
+    /// environment node over ROS2 topics (`ibo ros2 env`, or a robot; needs --ros2-task and a
+    /// build with `--features ros2`).
     #[arg(long)]
     pub env: Option<String>,
+    /// With --env ros2: the remote environment's task (cartpole | reacher | panda), which gives
+    /// the bounds, the parameter names and what the page draws.
+    #[arg(long)]
+    pub ros2_task: Option<String>,
+    /// With --env ros2: namespace of the topics.
+    #[arg(long, default_value = "/ibo")]
+    pub namespace: String,
+    /// With --env ros2: seconds to wait for each episode's return.
+    #[arg(long, default_value_t = 60.0)]
+    pub episode_timeout: f64,
+    /// With --env ros2: seconds without a reply after which the parameters are sent again.
+    #[arg(long, default_value_t = 5.0)]
+    pub resend_interval: f64,
     /// preference | shaping | mixture (default mixture).
     #[arg(long)]
     pub mode: Option<String>,
@@ -86,9 +101,42 @@ impl ServeArgs {
         Ok(Some(metric))
     }
 
+    /// The local task the session is about: --env, or --ros2-task with --env ros2.
+    fn task_name(&self) -> Result<Option<String>> {
+        match (self.env.as_deref(), &self.ros2_task) {
+            (Some("ros2"), Some(task)) => Ok(Some(task.clone())),
+            (Some("ros2"), None) => anyhow::bail!(
+                "--env ros2 needs --ros2-task cartpole|reacher|panda: the remote environment's \
+                 task gives the bounds and what the page draws"
+            ),
+            (_, Some(_)) => anyhow::bail!("--ros2-task goes with --env ros2"),
+            (env, None) => Ok(env.map(str::to_string)),
+        }
+    }
+
+    /// With --env ros2, the evaluator that sends each episode to an environment node.
+    fn evaluator(&self, dimension: usize) -> Result<Option<ibo_web::SharedEvaluator>> {
+        if self.env.as_deref() != Some("ros2") {
+            return Ok(None);
+        }
+        let remote = crate::ros2::RemoteArgs {
+            env: Some("ros2".into()),
+            namespace: self.namespace.clone(),
+            episode_timeout: self.episode_timeout,
+            resend_interval: self.resend_interval,
+            ros2_task: self.ros2_task.clone(),
+            dm: "simulated".into(),
+            dm_timeout: 300.0,
+        };
+        remote.space(None)?;
+        let objective = remote.connect(dimension)?;
+        let evaluator = RemoteEvaluator { objective, namespace: self.namespace.clone() };
+        Ok(Some(ibo_web::SharedEvaluator::new(Box::new(evaluator))))
+    }
+
     fn request(&self) -> Result<SpecRequest> {
         Ok(SpecRequest {
-            env: self.env.clone(),
+            env: self.task_name()?,
             mode: self.mode.as_deref().map(str::parse).transpose().context("--mode")?,
             metric: self.metric()?,
             episodes: self.episodes,
@@ -100,9 +148,25 @@ impl ServeArgs {
     }
 }
 
+/// Episodes on an environment node over ROS2 (`ibo serve --env ros2`).
+struct RemoteEvaluator {
+    objective: crate::ros2::RemoteObjective,
+    namespace: String,
+}
+
+impl ibo_web::Evaluator for RemoteEvaluator {
+    fn evaluate(&mut self, x: &[f64], _seed: u64) -> std::result::Result<f64, String> {
+        self.objective.evaluate(x).map_err(|error| format!("{error:#}"))
+    }
+
+    fn describe(&self) -> String {
+        format!("an environment node over ROS2 topics in {}", self.namespace)
+    }
+}
+
 pub fn run(args: ServeArgs) -> Result<()> {
     let request = args.request()?;
-    let env = args.env.clone().unwrap_or_else(|| "cartpole".into());
+    let env = args.task_name()?.unwrap_or_else(|| "cartpole".into());
     let session =
         args.session.clone().unwrap_or_else(|| PathBuf::from(format!("ibo-{env}.sqlite")));
     let mut options = ServeOptions::new(session.clone(), request);
@@ -110,6 +174,7 @@ pub fn run(args: ServeArgs) -> Result<()> {
     options.port = args.port;
     options.token = args.token.clone();
     options.handle_ctrl_c = true;
+    options.evaluator = args.evaluator(ibo_envs::task(&env)?.dimension())?;
     let server = Server::start(options)?;
     let state = if server.created() {
         "new session".to_string()

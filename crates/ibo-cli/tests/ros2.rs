@@ -209,3 +209,76 @@ fn the_cli_refuses_the_host_network() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("refusing to start DDS"), "{stderr}");
 }
+
+/// `GET path` on `address` over a plain TCP connection; returns the body.
+fn http_get(address: &str, path: &str) -> Option<String> {
+    use std::io::{Read, Write};
+    let mut stream = std::net::TcpStream::connect(address).ok()?;
+    stream.set_read_timeout(Some(Duration::from_secs(5))).ok()?;
+    write!(stream, "GET {path} HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n").ok()?;
+    let mut response = String::new();
+    stream.read_to_string(&mut response).ok()?;
+    let (_, body) = response.split_once("\r\n\r\n")?;
+    Some(body.to_string())
+}
+
+/// `ibo serve --env ros2`: the web GUI's session runs its episodes on `ibo ros2 env` in
+/// another process. Twelve episodes (10 initial + 2 BO; the regular metric asks first at
+/// episode 25), each return exactly what the node's task computes for the logged parameters.
+#[test]
+fn serve_runs_its_episodes_on_an_environment_node() {
+    if !run_test_isolated("serve_runs_its_episodes_on_an_environment_node") {
+        return;
+    }
+    let dir = std::env::temp_dir().join(format!("ibo-serve-ros2-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let session = dir.join("cartpole.sqlite");
+    let mut server = ibo()
+        .args(["serve", "--env", "ros2", "--ros2-task", "cartpole", "--namespace", "/gui"])
+        .args(["--episodes", "12", "--candidates", "128", "--port", "0"])
+        .args(["--episode-timeout", "30", "--session", session.to_str().unwrap()])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let node = environment_node("/gui", &["--episodes", "12"]);
+    // The server prints "open http://127.0.0.1:PORT/".
+    let mut stdout = std::io::BufReader::new(server.stdout.take().unwrap());
+    let mut address = None;
+    for _ in 0..10 {
+        let mut line = String::new();
+        if std::io::BufRead::read_line(&mut stdout, &mut line).unwrap() == 0 {
+            break;
+        }
+        if let Some(url) = line.trim().strip_prefix("open http://") {
+            address = Some(url.trim_end_matches('/').to_string());
+            break;
+        }
+    }
+    let address = address.expect("ibo serve printed its URL");
+    let start = Instant::now();
+    let state = loop {
+        assert!(start.elapsed() < Duration::from_secs(120), "the session did not finish");
+        if let Some(body) = http_get(&address, "/api/state") {
+            let state: Value = serde_json::from_str(&body).unwrap();
+            assert_ne!(state["status"]["phase"], "failed", "{state}");
+            if state["status"]["phase"] == "finished" {
+                break state;
+            }
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    server.kill().unwrap();
+    server.wait().unwrap();
+    let history = state["history"].as_array().unwrap();
+    assert_eq!(history.len(), 12);
+    for (i, row) in history.iter().enumerate() {
+        assert_eq!(row["episode"], i);
+        let x = numbers(&row["x"]);
+        let y = row["y"].as_f64().unwrap();
+        assert_eq!(y.to_bits(), cartpole_return(&x).to_bits(), "episode {i}");
+    }
+    let node_out = finish(node, Duration::from_secs(30), "ibo ros2 env");
+    assert!(node_out.status.success(), "{}", String::from_utf8_lossy(&node_out.stderr));
+    assert_eq!(stdout_lines_with(&node_out, ": return "), 12);
+}

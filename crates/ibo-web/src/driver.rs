@@ -7,7 +7,8 @@
 //! reply is sent. The driver re-implements no step of the algorithm: it only calls the loop's
 //! `next_step`, `answer` and `tell` and the task's rollout.
 
-use crate::error::Result;
+use crate::error::{Error, Result};
+use crate::evaluator::SharedEvaluator;
 use crate::spec::{evaluation_seed, SessionSpec};
 use crate::store::{Event, LoggedEvent, SessionStore};
 use crate::view::{rows, EpisodeRow, Phase, QueryView, Status};
@@ -130,6 +131,8 @@ pub struct Driver {
     commands: Receiver<Command>,
     /// The committed answer of the current episode, shown with its observation.
     last_answer: Option<(usize, Feedback)>,
+    /// Where returns come from when not from the task's own simulator.
+    evaluator: Option<SharedEvaluator>,
 }
 
 impl Driver {
@@ -140,6 +143,7 @@ impl Driver {
         store: Box<dyn SessionStore>,
         shared: Arc<Shared>,
         commands: Receiver<Command>,
+        evaluator: Option<SharedEvaluator>,
     ) -> Result<Self> {
         let spec = store.spec().clone();
         let task = spec.task()?;
@@ -148,7 +152,7 @@ impl Driver {
             Some(Event::Answer { episode, feedback }) => Some((episode, feedback)),
             _ => None,
         };
-        Ok(Self { spec, task, session, store, shared, commands, last_answer })
+        Ok(Self { spec, task, session, store, shared, commands, last_answer, evaluator })
     }
 
     fn stopped(&self) -> bool {
@@ -305,7 +309,10 @@ impl Driver {
         self.shared.publish(running, None);
         let seed = evaluation_seed(self.spec.seed(), episode);
         let start = Instant::now();
-        let y = self.task.episode_return(&x, seed)?;
+        let y = match &self.evaluator {
+            Some(evaluator) => evaluator.evaluate(&x, seed).map_err(Error::Evaluation)?,
+            None => self.task.episode_return(&x, seed)?,
+        };
         let evaluation_ms = start.elapsed().as_secs_f64() * 1e3;
         self.session.tell(&x, y)?;
         let state = serde_json::to_string(&self.session)?;

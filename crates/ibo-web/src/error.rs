@@ -33,6 +33,9 @@ pub enum Error {
          or pass another --session FILE to start a new one"
     )]
     ConfigMismatch { path: PathBuf, flag: &'static str, stored: String, given: String },
+    /// The episode's return could not be obtained from a plugged-in evaluator.
+    #[error("the episode could not be evaluated: {0}")]
+    Evaluation(String),
     /// SQLite failed (disk full, I/O error).
     #[error("session file {path}: {source}; check the disk and the file's permissions")]
     Sqlite {

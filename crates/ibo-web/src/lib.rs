@@ -23,6 +23,7 @@
 pub mod api;
 pub mod driver;
 pub mod error;
+pub mod evaluator;
 pub mod export;
 pub mod replay;
 pub mod server;
@@ -32,6 +33,7 @@ pub mod store;
 pub mod view;
 
 pub use error::{Error, Result};
+pub use evaluator::{Evaluator, SharedEvaluator};
 pub use replay::{replay, restore, Restored};
 pub use server::{ServeOptions, Server, DEFAULT_BODY_LIMIT};
 pub use spec::{evaluation_seed, SessionSpec, SpecRequest};

@@ -4,6 +4,7 @@
 use crate::api::{self, App};
 use crate::driver::{Driver, Shared};
 use crate::error::{invalid, Error, Result};
+use crate::evaluator::SharedEvaluator;
 use crate::replay::{restore, Restored};
 use crate::spec::SpecRequest;
 use crate::sqlite::SqliteStore;
@@ -37,6 +38,8 @@ pub struct ServeOptions {
     pub body_limit: usize,
     /// Stop on Ctrl-C (the CLI); tests stop with [`Server::shutdown`].
     pub handle_ctrl_c: bool,
+    /// Where returns come from; `None` runs the task's own simulator.
+    pub evaluator: Option<SharedEvaluator>,
 }
 
 impl ServeOptions {
@@ -50,6 +53,7 @@ impl ServeOptions {
             token: None,
             body_limit: DEFAULT_BODY_LIMIT,
             handle_ctrl_c: false,
+            evaluator: None,
         }
     }
 
@@ -135,7 +139,8 @@ impl Server {
         let info = store.info().clone();
         let session_info = session_info(&spec, &task, &info, path, &restored)?;
         let (commands, receiver) = mpsc::channel();
-        let driver = Driver::new(session, Box::new(store), shared.clone(), receiver)?;
+        let evaluator = options.evaluator.clone();
+        let driver = Driver::new(session, Box::new(store), shared.clone(), receiver, evaluator)?;
         let driver = std::thread::Builder::new()
             .name("ibo-session".into())
             .spawn(move || driver.run())
