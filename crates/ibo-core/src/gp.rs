@@ -88,19 +88,7 @@ impl GaussianProcess {
         let n = targets.len();
         let k = training_covariance(kernel, &hyper, &inputs, dim);
         let cholesky = if n == 0 { Cholesky::factor(&[], 0)? } else { Cholesky::factor(&k, n)? };
-        let inv_lengthscales = hyper.lengthscales.iter().map(|l| 1.0 / l).collect();
-        let mut gp = Self {
-            kernel,
-            hyper,
-            inv_lengthscales,
-            dim,
-            inputs,
-            targets,
-            cholesky,
-            alpha: Vec::new(),
-        };
-        gp.update_alpha();
-        Ok(gp)
+        Self::from_factor(kernel, hyper, inputs, targets, dim, cholesky)
     }
 
     /// Conditions the GP on data whose training covariance at `hyper` has already been
