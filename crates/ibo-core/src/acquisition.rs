@@ -140,7 +140,7 @@ pub fn log_expected_improvement(mean: f64, std: f64, best: f64, kappa: f64) -> f
 ///
 /// For `z > -1` directly. Below, with `t = -z` and Mills' ratio `R(t) = Phi(-t)/phi(t) =
 /// sqrt(pi/2) erfcx(t/sqrt2)`, `h = phi(z) (1 - t R(t))`; the bracket is formed
-/// directly for `t <= 10`, beyond by its asymptotic series ([`bracket_series`]).
+/// directly for `t <= 10`, beyond by its asymptotic series `t^-2 sum_k (-1)^k (2k+1)!! t^-2k`.
 pub fn log_h_and_derivative(z: f64) -> (f64, f64) {
     if z > -1.0 {
         let cap_phi = cdf(z);

@@ -111,11 +111,17 @@ fn check_len(function: &dyn TestFunction, x: &[f64]) {
     );
 }
 
-fn positive_dim(dim: usize) -> Result<usize> {
-    if dim == 0 {
+/// `dim` if it is at least `min` (1 for most functions, 2 for Rosenbrock's sum of pairs).
+fn at_least(name: &str, dim: usize, min: usize) -> Result<usize> {
+    if dim >= min.max(1) {
+        Ok(dim)
+    } else if min <= 1 {
         Err(invalid("dim", "the dimension must be at least 1; pass a positive --dim"))
     } else {
-        Ok(dim)
+        Err(invalid(
+            "dim",
+            format!("{name} needs at least {min} dimensions, got {dim}; pass --dim {min} or more"),
+        ))
     }
 }
 
@@ -270,178 +276,119 @@ impl TestFunction for Hartmann6 {
 // Functions defined for any dimension
 // ---------------------------------------------------------------------------------------------
 
-/// Ackley function in `d >= 1` dimensions on `[-32.768, 32.768]^d` (VLSE, "ackley"), with the
-/// recommended `a = 20`, `b = 0.2`, `c = 2 pi`:
-///
-/// `f(x) = -a exp(-b sqrt(mean(x_i^2))) - exp(mean(cos(c x_i))) + a + e`.
-///
-/// Minimum 0 at the origin.
-#[derive(Debug, Clone, Copy)]
-pub struct Ackley {
-    dim: usize,
+/// The parts every function defined in any dimension shares: the struct holding `d`, a
+/// validating constructor, and the [`TestFunction`] impl on the box `[lo, hi]^d` whose
+/// minimizer repeats one coordinate. `value` sees the point `x` and `d` as `f64`.
+macro_rules! any_dimension {
+    (
+        $(#[$doc:meta])*
+        $type:ident, $name:literal, min_dim $min_dim:literal, box ($lo:expr, $hi:expr),
+        value |$x:ident, $d:ident| $value:expr,
+        minimum |$dm:ident| $minimum:expr,
+        argmin $argmin:expr
+    ) => {
+        $(#[$doc])*
+        #[derive(Debug, Clone, Copy)]
+        pub struct $type {
+            dim: usize,
+        }
+
+        impl $type {
+            #[doc = concat!("In `dim` dimensions; errors if `dim < ", stringify!($min_dim), "`.")]
+            pub fn new(dim: usize) -> Result<Self> {
+                Ok(Self { dim: at_least($name, dim, $min_dim)? })
+            }
+        }
+
+        impl TestFunction for $type {
+            fn name(&self) -> &str {
+                $name
+            }
+            fn dim(&self) -> usize {
+                self.dim
+            }
+            fn bounds(&self) -> Vec<(f64, f64)> {
+                vec![($lo, $hi); self.dim]
+            }
+            fn value(&self, $x: &[f64]) -> f64 {
+                check_len(self, $x);
+                let $d = self.dim as f64;
+                $value
+            }
+            fn minimum(&self) -> f64 {
+                let $dm = self.dim as f64;
+                $minimum
+            }
+            fn minimizers(&self) -> Vec<Vec<f64>> {
+                vec![vec![$argmin; self.dim]]
+            }
+        }
+    };
 }
 
-impl Ackley {
-    /// Ackley in `dim` dimensions; errors if `dim == 0`.
-    pub fn new(dim: usize) -> Result<Self> {
-        Ok(Self { dim: positive_dim(dim)? })
-    }
-}
-
-impl TestFunction for Ackley {
-    fn name(&self) -> &str {
-        "ackley"
-    }
-    fn dim(&self) -> usize {
-        self.dim
-    }
-    fn bounds(&self) -> Vec<(f64, f64)> {
-        vec![(-32.768, 32.768); self.dim]
-    }
-    fn value(&self, x: &[f64]) -> f64 {
-        check_len(self, x);
+any_dimension! {
+    /// Ackley function in `d >= 1` dimensions on `[-32.768, 32.768]^d` (VLSE, "ackley"), with the
+    /// recommended `a = 20`, `b = 0.2`, `c = 2 pi`:
+    ///
+    /// `f(x) = -a exp(-b sqrt(mean(x_i^2))) - exp(mean(cos(c x_i))) + a + e`.
+    ///
+    /// Minimum 0 at the origin.
+    Ackley, "ackley", min_dim 1, box (-32.768, 32.768),
+    value |x, d| {
         let (a, b, c) = (20.0, 0.2, 2.0 * PI);
-        let d = self.dim as f64;
         let mean_square = x.iter().map(|v| v * v).sum::<f64>() / d;
         let mean_cos = x.iter().map(|v| (c * v).cos()).sum::<f64>() / d;
         -a * (-b * mean_square.sqrt()).exp() - mean_cos.exp() + a + E
-    }
-    fn minimum(&self) -> f64 {
-        0.0
-    }
-    fn minimizers(&self) -> Vec<Vec<f64>> {
-        vec![vec![0.0; self.dim]]
-    }
+    },
+    minimum |_d| 0.0,
+    argmin 0.0
 }
 
-/// Rosenbrock function in `d >= 2` dimensions on `[-5, 10]^d` (VLSE, "rosen"):
-///
-/// `f(x) = sum_{i=1}^{d-1} [100 (x_{i+1} - x_i^2)^2 + (x_i - 1)^2]`.
-///
-/// Minimum 0 at `(1, ..., 1)`.
-#[derive(Debug, Clone, Copy)]
-pub struct Rosenbrock {
-    dim: usize,
-}
-
-impl Rosenbrock {
-    /// Rosenbrock in `dim` dimensions; errors if `dim < 2` (the sum would be empty).
-    pub fn new(dim: usize) -> Result<Self> {
-        if dim < 2 {
-            return Err(invalid(
-                "dim",
-                format!("rosenbrock needs at least 2 dimensions, got {dim}; pass --dim 2 or more"),
-            ));
-        }
-        Ok(Self { dim })
-    }
-}
-
-impl TestFunction for Rosenbrock {
-    fn name(&self) -> &str {
-        "rosenbrock"
-    }
-    fn dim(&self) -> usize {
-        self.dim
-    }
-    fn bounds(&self) -> Vec<(f64, f64)> {
-        vec![(-5.0, 10.0); self.dim]
-    }
-    fn value(&self, x: &[f64]) -> f64 {
-        check_len(self, x);
+any_dimension! {
+    /// Rosenbrock function in `d >= 2` dimensions on `[-5, 10]^d` (VLSE, "rosen"):
+    ///
+    /// `f(x) = sum_{i=1}^{d-1} [100 (x_{i+1} - x_i^2)^2 + (x_i - 1)^2]`.
+    ///
+    /// Minimum 0 at `(1, ..., 1)`.
+    Rosenbrock, "rosenbrock", min_dim 2, box (-5.0, 10.0),
+    value |x, _d| {
         x.windows(2).map(|w| 100.0 * (w[1] - w[0] * w[0]).powi(2) + (w[0] - 1.0).powi(2)).sum()
-    }
-    fn minimum(&self) -> f64 {
-        0.0
-    }
-    fn minimizers(&self) -> Vec<Vec<f64>> {
-        vec![vec![1.0; self.dim]]
-    }
+    },
+    minimum |_d| 0.0,
+    argmin 1.0
 }
 
-/// Levy function in `d >= 1` dimensions on `[-10, 10]^d` (VLSE, "levy"): with
-/// `w_i = 1 + (x_i - 1) / 4`,
-///
-/// `f(x) = sin^2(pi w_1) + sum_{i=1}^{d-1} (w_i - 1)^2 [1 + 10 sin^2(pi w_i + 1)]
-///         + (w_d - 1)^2 [1 + sin^2(2 pi w_d)]`.
-///
-/// Minimum 0 at `(1, ..., 1)`.
-#[derive(Debug, Clone, Copy)]
-pub struct Levy {
-    dim: usize,
-}
-
-impl Levy {
-    /// Levy in `dim` dimensions; errors if `dim == 0`.
-    pub fn new(dim: usize) -> Result<Self> {
-        Ok(Self { dim: positive_dim(dim)? })
-    }
-}
-
-impl TestFunction for Levy {
-    fn name(&self) -> &str {
-        "levy"
-    }
-    fn dim(&self) -> usize {
-        self.dim
-    }
-    fn bounds(&self) -> Vec<(f64, f64)> {
-        vec![(-10.0, 10.0); self.dim]
-    }
-    fn value(&self, x: &[f64]) -> f64 {
-        check_len(self, x);
+any_dimension! {
+    /// Levy function in `d >= 1` dimensions on `[-10, 10]^d` (VLSE, "levy"): with
+    /// `w_i = 1 + (x_i - 1) / 4`,
+    ///
+    /// `f(x) = sin^2(pi w_1) + sum_{i=1}^{d-1} (w_i - 1)^2 [1 + 10 sin^2(pi w_i + 1)]
+    ///         + (w_d - 1)^2 [1 + sin^2(2 pi w_d)]`.
+    ///
+    /// Minimum 0 at `(1, ..., 1)`.
+    Levy, "levy", min_dim 1, box (-10.0, 10.0),
+    value |x, _d| {
         let w: Vec<f64> = x.iter().map(|v| 1.0 + (v - 1.0) / 4.0).collect();
+        let (last, rest) = w.split_last().expect("at least one coordinate");
         let first = (PI * w[0]).sin().powi(2);
-        let middle: f64 = w[..self.dim - 1]
+        let middle: f64 = rest
             .iter()
             .map(|wi| (wi - 1.0).powi(2) * (1.0 + 10.0 * (PI * wi + 1.0).sin().powi(2)))
             .sum();
-        let last = w[self.dim - 1];
         let tail = (last - 1.0).powi(2) * (1.0 + (2.0 * PI * last).sin().powi(2));
         first + middle + tail
-    }
-    fn minimum(&self) -> f64 {
-        0.0
-    }
-    fn minimizers(&self) -> Vec<Vec<f64>> {
-        vec![vec![1.0; self.dim]]
-    }
+    },
+    minimum |_d| 0.0,
+    argmin 1.0
 }
 
-/// Sphere function `f(x) = sum x_i^2` in `d >= 1` dimensions on `[-5.12, 5.12]^d`
-/// (VLSE, "spheref"). Minimum 0 at the origin.
-#[derive(Debug, Clone, Copy)]
-pub struct Sphere {
-    dim: usize,
-}
-
-impl Sphere {
-    /// Sphere in `dim` dimensions; errors if `dim == 0`.
-    pub fn new(dim: usize) -> Result<Self> {
-        Ok(Self { dim: positive_dim(dim)? })
-    }
-}
-
-impl TestFunction for Sphere {
-    fn name(&self) -> &str {
-        "sphere"
-    }
-    fn dim(&self) -> usize {
-        self.dim
-    }
-    fn bounds(&self) -> Vec<(f64, f64)> {
-        vec![(-5.12, 5.12); self.dim]
-    }
-    fn value(&self, x: &[f64]) -> f64 {
-        check_len(self, x);
-        x.iter().map(|v| v * v).sum()
-    }
-    fn minimum(&self) -> f64 {
-        0.0
-    }
-    fn minimizers(&self) -> Vec<Vec<f64>> {
-        vec![vec![0.0; self.dim]]
-    }
+any_dimension! {
+    /// Sphere function `f(x) = sum x_i^2` in `d >= 1` dimensions on `[-5.12, 5.12]^d`
+    /// (VLSE, "spheref"). Minimum 0 at the origin.
+    Sphere, "sphere", min_dim 1, box (-5.12, 5.12),
+    value |x, _d| x.iter().map(|v| v * v).sum(),
+    minimum |_d| 0.0,
+    argmin 0.0
 }
 
 /// Per-coordinate minimizer of the Styblinski-Tang function: the root of
@@ -450,84 +397,31 @@ const STYBLINSKI_TANG_ARGMIN: f64 = -2.903534027771177;
 /// `(x^4 - 16 x^2 + 5 x) / 2` at [`STYBLINSKI_TANG_ARGMIN`], from the same `mpmath` computation.
 const STYBLINSKI_TANG_MIN_PER_DIM: f64 = -39.16616570377141;
 
-/// Styblinski-Tang function in `d >= 1` dimensions on `[-5, 5]^d` (VLSE, "stybtang"):
-///
-/// `f(x) = (1/2) sum (x_i^4 - 16 x_i^2 + 5 x_i)`.
-///
-/// Minimum `-39.166165703771415 d` at `x_i = -2.903534027771177` for all `i`. VLSE prints the
-/// minimum as `-39.16599 d`, but its own formula at its own minimizer (-2.903534) gives
-/// -39.16617 per coordinate, so we return the value of the formula (1.7e-4 per coordinate lower).
-#[derive(Debug, Clone, Copy)]
-pub struct StyblinskiTang {
-    dim: usize,
+any_dimension! {
+    /// Styblinski-Tang function in `d >= 1` dimensions on `[-5, 5]^d` (VLSE, "stybtang"):
+    ///
+    /// `f(x) = (1/2) sum (x_i^4 - 16 x_i^2 + 5 x_i)`.
+    ///
+    /// Minimum `-39.166165703771415 d` at `x_i = -2.903534027771177` for all `i`. VLSE prints the
+    /// minimum as `-39.16599 d`, but its own formula at its own minimizer (-2.903534) gives
+    /// -39.16617 per coordinate, so we return the value of the formula (1.7e-4 per coordinate
+    /// lower).
+    StyblinskiTang, "styblinski_tang", min_dim 1, box (-5.0, 5.0),
+    value |x, _d| 0.5 * x.iter().map(|v| v.powi(4) - 16.0 * v * v + 5.0 * v).sum::<f64>(),
+    minimum |d| STYBLINSKI_TANG_MIN_PER_DIM * d,
+    argmin STYBLINSKI_TANG_ARGMIN
 }
 
-impl StyblinskiTang {
-    /// Styblinski-Tang in `dim` dimensions; errors if `dim == 0`.
-    pub fn new(dim: usize) -> Result<Self> {
-        Ok(Self { dim: positive_dim(dim)? })
-    }
-}
-
-impl TestFunction for StyblinskiTang {
-    fn name(&self) -> &str {
-        "styblinski_tang"
-    }
-    fn dim(&self) -> usize {
-        self.dim
-    }
-    fn bounds(&self) -> Vec<(f64, f64)> {
-        vec![(-5.0, 5.0); self.dim]
-    }
-    fn value(&self, x: &[f64]) -> f64 {
-        check_len(self, x);
-        0.5 * x.iter().map(|v| v.powi(4) - 16.0 * v * v + 5.0 * v).sum::<f64>()
-    }
-    fn minimum(&self) -> f64 {
-        STYBLINSKI_TANG_MIN_PER_DIM * self.dim as f64
-    }
-    fn minimizers(&self) -> Vec<Vec<f64>> {
-        vec![vec![STYBLINSKI_TANG_ARGMIN; self.dim]]
-    }
-}
-
-/// Rastrigin function in `d >= 1` dimensions on `[-5.12, 5.12]^d` (VLSE, "rastr"):
-///
-/// `f(x) = 10 d + sum (x_i^2 - 10 cos(2 pi x_i))`.
-///
-/// Minimum 0 at the origin.
-#[derive(Debug, Clone, Copy)]
-pub struct Rastrigin {
-    dim: usize,
-}
-
-impl Rastrigin {
-    /// Rastrigin in `dim` dimensions; errors if `dim == 0`.
-    pub fn new(dim: usize) -> Result<Self> {
-        Ok(Self { dim: positive_dim(dim)? })
-    }
-}
-
-impl TestFunction for Rastrigin {
-    fn name(&self) -> &str {
-        "rastrigin"
-    }
-    fn dim(&self) -> usize {
-        self.dim
-    }
-    fn bounds(&self) -> Vec<(f64, f64)> {
-        vec![(-5.12, 5.12); self.dim]
-    }
-    fn value(&self, x: &[f64]) -> f64 {
-        check_len(self, x);
-        10.0 * self.dim as f64 + x.iter().map(|v| v * v - 10.0 * (2.0 * PI * v).cos()).sum::<f64>()
-    }
-    fn minimum(&self) -> f64 {
-        0.0
-    }
-    fn minimizers(&self) -> Vec<Vec<f64>> {
-        vec![vec![0.0; self.dim]]
-    }
+any_dimension! {
+    /// Rastrigin function in `d >= 1` dimensions on `[-5.12, 5.12]^d` (VLSE, "rastr"):
+    ///
+    /// `f(x) = 10 d + sum (x_i^2 - 10 cos(2 pi x_i))`.
+    ///
+    /// Minimum 0 at the origin.
+    Rastrigin, "rastrigin", min_dim 1, box (-5.12, 5.12),
+    value |x, d| 10.0 * d + x.iter().map(|v| v * v - 10.0 * (2.0 * PI * v).cos()).sum::<f64>(),
+    minimum |_d| 0.0,
+    argmin 0.0
 }
 
 #[cfg(test)]
