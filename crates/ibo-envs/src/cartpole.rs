@@ -15,7 +15,6 @@
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 
-use crate::env::StepType;
 use crate::env::{check_action, json_array, ActionSpec, Environment, ObservationSpec, TimeStep};
 use crate::error::EnvError;
 use ibo_core::Rng;
@@ -223,11 +222,7 @@ impl Environment for CartPole {
         if terminated || truncated {
             self.running = false;
         }
-        Ok(TimeStep {
-            step_type: if terminated || truncated { StepType::Last } else { StepType::Mid },
-            reward: 1.0,
-            discount: if terminated { 0.0 } else { 1.0 },
-        })
+        Ok(TimeStep::after_action(1.0, terminated, truncated))
     }
 
     fn observation(&self) -> &[f64] {

@@ -40,6 +40,16 @@ impl TimeStep {
         Self { step_type: StepType::First, reward: 0.0, discount: 1.0 }
     }
 
+    /// The time step after an action that earned `reward`: `Last` when the episode
+    /// `terminated` (discount 0) or hit its step limit (`truncated`, discount 1), else `Mid`.
+    pub fn after_action(reward: f64, terminated: bool, truncated: bool) -> Self {
+        Self {
+            step_type: if terminated || truncated { StepType::Last } else { StepType::Mid },
+            reward,
+            discount: if terminated { 0.0 } else { 1.0 },
+        }
+    }
+
     /// True for the last step of an episode.
     pub fn is_last(&self) -> bool {
         self.step_type == StepType::Last

@@ -19,7 +19,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::json;
 
 use crate::env::TimeStep;
-use crate::env::{check_action, json_array, ActionSpec, Environment, ObservationSpec, StepType};
+use crate::env::{check_action, json_array, ActionSpec, Environment, ObservationSpec};
 use crate::error::EnvError;
 use ibo_core::Rng;
 
@@ -353,15 +353,11 @@ impl Environment for PandaReach {
         }
         self.steps += 1;
         self.update_observation();
-        let last = terminated || self.steps >= self.max_steps;
-        if last {
+        let step = TimeStep::after_action(reward, terminated, self.steps >= self.max_steps);
+        if step.is_last() {
             self.running = false;
         }
-        Ok(TimeStep {
-            step_type: if last { StepType::Last } else { StepType::Mid },
-            reward,
-            discount: if terminated { 0.0 } else { 1.0 },
-        })
+        Ok(step)
     }
 
     fn observation(&self) -> &[f64] {

@@ -16,7 +16,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::json;
 
 use crate::env::TimeStep;
-use crate::env::{check_action, json_array, ActionSpec, Environment, ObservationSpec, StepType};
+use crate::env::{check_action, json_array, ActionSpec, Environment, ObservationSpec};
 use crate::error::EnvError;
 use ibo_core::Rng;
 
@@ -411,15 +411,11 @@ impl Environment for Reacher {
             reward += 10.0;
         }
         let terminated = reached && self.config.end_on_reach;
-        let last = terminated || self.steps >= self.config.max_steps;
-        if last {
+        let step = TimeStep::after_action(reward, terminated, self.steps >= self.config.max_steps);
+        if step.is_last() {
             self.running = false;
         }
-        Ok(TimeStep {
-            step_type: if last { StepType::Last } else { StepType::Mid },
-            reward,
-            discount: if terminated { 0.0 } else { 1.0 },
-        })
+        Ok(step)
     }
 
     fn observation(&self) -> &[f64] {
