@@ -151,27 +151,21 @@ impl Interaction {
     }
 }
 
-/// Checks length, finiteness and bounds of a point in user units, naming `what` in the error.
+/// Checks length, finiteness and bounds of a point in user units ([`Space::check`]), naming
+/// `what` in the error.
 pub(crate) fn check_point(what: &'static str, space: &Space, x: &[f64]) -> Result<()> {
-    if x.len() != space.dim() {
-        return Err(Error::LengthMismatch { what, expected: space.dim(), got: x.len() });
-    }
-    for (index, (&value, p)) in x.iter().zip(space.parameters()).enumerate() {
-        if !value.is_finite() {
-            return Err(Error::NonFinite { what, index, name: p.name.clone(), value });
+    use ibo_core::Error as Core;
+    space.check(x).map_err(|error| match error {
+        Core::DimensionMismatch { expected, got } => Error::LengthMismatch { what, expected, got },
+        Core::NonFinitePoint { index, value } => {
+            let name = space.parameters()[index].name.clone();
+            Error::NonFinite { what, index, name, value }
         }
-        if value < p.lower || value > p.upper {
-            return Err(Error::OutOfBounds {
-                what,
-                index,
-                name: p.name.clone(),
-                value,
-                lower: p.lower,
-                upper: p.upper,
-            });
+        Core::OutOfBounds { index, name, value, lower, upper } => {
+            Error::OutOfBounds { what, index, name, value, lower, upper }
         }
-    }
-    Ok(())
+        other => Error::Core(other),
+    })
 }
 
 #[cfg(test)]
