@@ -6,10 +6,14 @@
 //! 2. Final simple regret after 100 evaluations (10 quasi-random + 90 BO) on benchmark
 //!    functions over several seeds.
 
+use crate::progress::Progress;
 use anyhow::Result;
 use clap::Args;
 use ibo_core::functions::by_name;
+use ibo_core::objective::FunctionObjective;
 use ibo_core::{Direction, Optimizer, OptimizerConfig, Rng, Space};
+use ibo_interactive::decision_maker::NoDecisionMaker;
+use ibo_interactive::{InteractiveOptimizer, SessionConfig};
 use std::time::Instant;
 
 #[derive(Args, Debug)]
@@ -88,12 +92,11 @@ fn regret(
     config.direction = Direction::Minimize;
     config.initial_points = 10;
     config.seed = seed;
-    let mut opt = Optimizer::new(config)?;
-    for _ in 0..budget {
-        let x = opt.ask()?;
-        opt.tell(&x, f.value(&x))?;
-    }
-    Ok(opt.best().map(|o| o.y).unwrap_or(f64::INFINITY) - f.minimum())
+    let minimum = f.minimum();
+    let mut session = InteractiveOptimizer::new(SessionConfig::library_default(config))?;
+    let mut objective = FunctionObjective(f);
+    ibo_interactive::run(&mut session, &mut objective, &mut NoDecisionMaker, budget, &mut [])?;
+    Ok(session.optimizer().best().map(|o| o.y).unwrap_or(f64::INFINITY) - minimum)
 }
 
 /// Peer figures measured on this 2-core machine (shared/notes/reacher-physics.md and the issue
@@ -152,22 +155,27 @@ pub fn run(args: BenchArgs) -> Result<()> {
             ("ackley-10 on [-5,10]^10", "ackley", Some(10), Some((-5.0, 10.0))),
             ("rosenbrock-15 on [-5,10]^15", "rosenbrock", Some(15), Some((-5.0, 10.0))),
         ];
+        let progress = Progress::new(cases.len() as u64 * args.seeds, "runs");
         for (label, name, dim, bounds) in cases {
             let start = Instant::now();
             let mut regrets = Vec::new();
             for seed in 0..args.seeds {
                 regrets.push(regret(name, dim, bounds, args.budget, seed)?);
+                progress.step(|| label.to_string());
             }
             regrets.sort_by(f64::total_cmp);
             let mean = regrets.iter().sum::<f64>() / regrets.len() as f64;
-            println!(
-                "{label:<28} {:>12.3e} {:>12.3e} {:>12.3e} {:>10.1}",
-                quantile(&regrets, 0.5),
-                mean,
-                regrets[regrets.len() - 1],
-                start.elapsed().as_secs_f64()
-            );
+            progress.suspend(|| {
+                println!(
+                    "{label:<28} {:>12.3e} {:>12.3e} {:>12.3e} {:>10.1}",
+                    quantile(&regrets, 0.5),
+                    mean,
+                    regrets[regrets.len() - 1],
+                    start.elapsed().as_secs_f64()
+                )
+            });
         }
+        progress.finish();
     }
     Ok(())
 }

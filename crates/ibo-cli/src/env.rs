@@ -4,14 +4,15 @@
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use ibo_core::Rng;
-use ibo_envs::{task, Task};
+use ibo_envs::Task;
 use serde_json::{json, Value};
 use std::path::PathBuf;
 
 #[derive(Args, Debug)]
 pub struct EnvArgs {
     /// cartpole | reacher | panda.
-    pub name: String,
+    #[arg(value_parser = crate::choices::Choice::<crate::choices::TaskArg>::new("task"))]
+    pub name: crate::choices::TaskArg,
     /// Policy parameters: a JSON file holding an array of numbers (or {"x": [..]}).
     #[arg(long, conflicts_with_all = ["random", "reference", "actions"])]
     pub params: Option<PathBuf>,
@@ -61,9 +62,10 @@ fn parameters(args: &EnvArgs, task: &Task) -> Result<Vec<f64>> {
     if args.random {
         let mut rng = Rng::seed_from_u64(args.seed);
         return Ok(task
-            .parameter_bounds()
+            .space()
+            .parameters()
             .iter()
-            .map(|(_, lo, hi)| rng.uniform_range(*lo, *hi))
+            .map(|p| rng.uniform_range(p.lower, p.upper))
             .collect());
     }
     if args.reference {
@@ -73,7 +75,7 @@ fn parameters(args: &EnvArgs, task: &Task) -> Result<Vec<f64>> {
 }
 
 pub fn run(args: EnvArgs) -> Result<()> {
-    let task = task(&args.name)?;
+    let task = ibo_envs::TaskName::from(args.name).task();
     if let Some(path) = &args.actions {
         let actions: Vec<Vec<f64>> = match read_json(path)? {
             Value::Array(rows) => rows

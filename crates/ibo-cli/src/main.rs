@@ -1,11 +1,13 @@
 //! `ibo`: the front door. `main` only parses arguments, runs the command, and prints errors.
 
+mod args;
 mod bench;
+mod choices;
 mod compare;
 mod env;
 mod experiment;
-mod external;
 mod optimize;
+mod progress;
 mod ros2;
 mod serve;
 
@@ -22,7 +24,7 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Optimize a benchmark function or an external objective command.
+    /// Optimize a benchmark function, an external objective command or an environment.
     Optimize(Box<optimize::OptimizeArgs>),
     /// Time one ask at several sizes and measure simple regret on benchmark functions.
     Bench(bench::BenchArgs),

@@ -6,21 +6,25 @@
 //! reference point is the function's known minimizer (or `--dm-ref`); every line says where
 //! its point came from: `init`, `bo` or `dm`.
 
-use crate::external::ExternalObjective;
+use crate::args::{positive_seconds, MetricArgs, Ros2EnvArgs};
+use crate::choices::{AcquisitionArg, Choice, DmArg, EnvArg, KernelArg, ModeArg};
+use crate::progress::Progress;
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use ibo_core::functions::{by_name, TestFunction};
-use ibo_core::{Acquisition, Direction, Kernel, Optimizer, OptimizerConfig, Space};
-use ibo_interactive::decision_maker::{DEFAULT_DIMS, DEFAULT_NOISE_SD, DEFAULT_STEP};
-use ibo_interactive::metric::{DEFAULT_EPSILON, DEFAULT_EVERY, DEFAULT_THRESHOLD, DEFAULT_WINDOW};
-use ibo_interactive::proposal::DEFAULT_PREFERENCE_VARIANCE;
+use ibo_core::external::ExternalObjective;
+use ibo_core::functions::by_name;
+use ibo_core::objective::FunctionObjective;
+use ibo_core::{Direction, Objective, OptimizerConfig, Space};
+use ibo_interactive::decision_maker::{
+    NoDecisionMaker, DEFAULT_DIMS, DEFAULT_NOISE_SD, DEFAULT_STEP,
+};
+use ibo_interactive::run::{Flow, Observer, ObserverError};
 use ibo_interactive::{
-    DecisionMaker, Feedback, InteractiveOptimizer, MetricConfig, Mode, ProposalConfig,
-    SessionConfig, SimulatedDecisionMaker, Source,
+    DecisionMaker, Episode, Feedback, InteractiveOptimizer, MetricConfig, Mode, SessionConfig,
+    SimulatedDecisionMaker,
 };
 use serde_json::json;
 use std::io::Write;
-use std::time::{Duration, Instant};
 
 #[derive(Args, Debug)]
 pub struct OptimizeArgs {
@@ -28,7 +32,7 @@ pub struct OptimizeArgs {
     /// sphere, styblinski-tang, rastrigin).
     #[arg(
         long,
-        conflicts_with = "objective_cmd",
+        conflicts_with_all = ["objective_cmd", "env"],
         required_unless_present_any = ["objective_cmd", "env"]
     )]
     pub function: Option<String>,
@@ -37,11 +41,16 @@ pub struct OptimizeArgs {
     pub dim: Option<usize>,
     /// External objective: a shell command that reads {"x": [..]} lines on stdin and answers
     /// {"y": value} or {"error": "message"} lines on stdout. Needs --bounds.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "env")]
     pub objective_cmd: Option<String>,
     /// Seconds to wait for each answer of the objective command.
     #[arg(long, default_value_t = 60.0)]
     pub objective_timeout: f64,
+    /// Environment: a shipped task on the local simulator (cartpole, reacher, panda; its
+    /// return is maximized), or `ros2`: each episode on an environment node over ROS2 topics
+    /// (`ibo ros2 env`, or a robot; needs --ros2-task or --bounds).
+    #[arg(long, value_parser = Choice::<EnvArg>::new("environment"))]
+    pub env: Option<EnvArg>,
     /// Box bounds "lo:hi,lo:hi,..." (overrides a benchmark function's default box).
     #[arg(long, allow_hyphen_values = true)]
     pub bounds: Option<String>,
@@ -51,20 +60,21 @@ pub struct OptimizeArgs {
     /// Quasi-random initial points before the GP takes over.
     #[arg(long, default_value_t = 10)]
     pub init: usize,
+    /// Seed of the optimizer, the metric's stream and the episodes' start states.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// ei | log-ei | pi | ucb.
-    #[arg(long, default_value = "log-ei")]
-    pub acquisition: String,
+    /// Acquisition function.
+    #[arg(long, default_value = "log-ei", value_parser = Choice::<AcquisitionArg>::new("acquisition function"))]
+    pub acquisition: AcquisitionArg,
     /// Margin kappa of EI, log-EI and PI (eqs. 5-6).
     #[arg(long, default_value_t = 0.0)]
     pub kappa: f64,
     /// Weight lambda of UCB (eq. 7).
     #[arg(long, default_value_t = 2.0)]
     pub lambda: f64,
-    /// matern12 | matern32 | matern52 | se.
-    #[arg(long, default_value = "matern32")]
-    pub kernel: String,
+    /// Kernel of the GP.
+    #[arg(long, default_value = "matern32", value_parser = Choice::<KernelArg>::new("kernel"))]
+    pub kernel: KernelArg,
     /// Candidates per ask.
     #[arg(long, default_value_t = 1024)]
     pub candidates: usize,
@@ -78,7 +88,7 @@ pub struct OptimizeArgs {
     /// L-BFGS iterations per polished candidate.
     #[arg(long, default_value_t = 20)]
     pub polish_iterations: usize,
-    /// Maximize (default for external objectives).
+    /// Maximize (default for external objectives and environments).
     #[arg(long, conflicts_with = "minimize")]
     pub maximize: bool,
     /// Minimize (default for benchmark functions).
@@ -87,34 +97,28 @@ pub struct OptimizeArgs {
     /// One JSON object per evaluation on stdout, then a summary object.
     #[arg(long)]
     pub json: bool,
+    /// baseline (plain BO, never asks) | preference | shaping | mixture.
+    #[arg(long, default_value = "baseline", value_parser = Choice::<ModeArg>::new("mode"))]
+    pub mode: ModeArg,
     #[command(flatten)]
-    pub interactive: InteractiveArgs,
+    pub metric: MetricArgs,
     #[command(flatten)]
-    pub remote: crate::ros2::RemoteArgs,
+    pub dm: DmArgs,
+    #[command(flatten)]
+    pub ros2: Ros2EnvArgs,
 }
 
-/// The interactive settings of Algorithm 1 and the simulated decision maker (shared by
-/// `ibo optimize` and `ibo compare`).
+/// The decision maker of the interactive modes: simulated (its reference point and habits) or
+/// over ROS2.
 #[derive(Args, Debug, Clone)]
-pub struct InteractiveArgs {
-    /// baseline (plain BO, never asks) | preference | shaping | mixture.
-    #[arg(long, default_value = "baseline")]
-    pub mode: String,
-    /// Interaction metric: random | regular | improvement.
-    #[arg(long, default_value = "regular")]
-    pub metric: String,
-    /// Random metric: ask when a uniform draw exceeds epsilon, in [0, 1].
-    #[arg(long, default_value_t = DEFAULT_EPSILON, allow_negative_numbers = true)]
-    pub epsilon: f64,
-    /// Regular metric: ask every N episodes (N >= 1).
-    #[arg(long, default_value_t = DEFAULT_EVERY)]
-    pub every: usize,
-    /// Improvement metric: window in episodes (>= 1).
-    #[arg(long, default_value_t = DEFAULT_WINDOW)]
-    pub window: usize,
-    /// Improvement metric: ask when the relative improvement per episode falls below this.
-    #[arg(long, default_value_t = DEFAULT_THRESHOLD, allow_negative_numbers = true)]
-    pub threshold: f64,
+pub struct DmArgs {
+    /// Decision maker of the interactive modes: `simulated` (default) or `ros2`, which
+    /// publishes each query on NS/dm/query and waits for the answer on NS/dm/answer.
+    #[arg(long, default_value = "simulated", value_parser = Choice::<DmArg>::new("decision maker"))]
+    pub dm: DmArg,
+    /// Seconds to wait for a ROS2 decision maker's answer before skipping the query.
+    #[arg(long, default_value_t = 300.0)]
+    pub dm_timeout: f64,
     /// Simulated DM: number of dimensions it shapes and prefers.
     #[arg(long, default_value_t = DEFAULT_DIMS)]
     pub dm_dims: usize,
@@ -128,53 +132,15 @@ pub struct InteractiveArgs {
     #[arg(long, default_value_t = 0)]
     pub dm_seed: u64,
     /// Simulated DM: reference point "v1,v2,..." (user units). Default: the benchmark
-    /// function's known minimizer; required for --objective-cmd in an interactive mode.
+    /// function's known minimizer or the task's reference solution; required for
+    /// --objective-cmd in an interactive mode.
     #[arg(long, allow_hyphen_values = true)]
     pub dm_ref: Option<String>,
-    /// sigma_pref of eq. 9: variance of a preferred dimension, in unit-cube units (> 0;
-    /// 0.01 is a standard deviation of a tenth of the range).
-    #[arg(long, default_value_t = DEFAULT_PREFERENCE_VARIANCE, allow_negative_numbers = true)]
-    pub sigma_pref: f64,
 }
 
-/// The validated interactive settings.
-#[derive(Debug, Clone)]
-pub struct Interactive {
-    pub mode: Mode,
-    pub metric: MetricConfig,
-    pub proposal: ProposalConfig,
-}
-
-impl InteractiveArgs {
-    /// Validates every metric option (not only the chosen metric's: a bad value is a mistake
-    /// either way) and `--sigma-pref`, naming the flag in the error.
-    pub fn validate(&self) -> Result<Interactive> {
-        let mode: Mode = self.mode.parse().context("--mode")?;
-        MetricConfig::Random { epsilon: self.epsilon }.build().context("--epsilon")?;
-        MetricConfig::Regular { every: self.every }.build().context("--every")?;
-        MetricConfig::Improvement { window: self.window, threshold: self.threshold }
-            .build()
-            .context("--window / --threshold")?;
-        let metric = match self.metric.parse::<MetricConfig>().context("--metric")? {
-            MetricConfig::Random { .. } => MetricConfig::Random { epsilon: self.epsilon },
-            MetricConfig::Regular { .. } => MetricConfig::Regular { every: self.every },
-            MetricConfig::Improvement { .. } => {
-                MetricConfig::Improvement { window: self.window, threshold: self.threshold }
-            }
-        };
-        let proposal = ProposalConfig::builder()
-            .preference_variance(self.sigma_pref)
-            .build()
-            .context("--sigma-pref")?;
-        Ok(Interactive { mode, metric, proposal })
-    }
-
+impl DmArgs {
     /// The simulated DM with reference `x_ref` (user units), or `--dm-ref` if given.
-    pub fn decision_maker(
-        &self,
-        space: &Space,
-        x_ref: Option<Vec<f64>>,
-    ) -> Result<SimulatedDecisionMaker> {
+    fn simulated(&self, space: &Space, x_ref: Option<Vec<f64>>) -> Result<SimulatedDecisionMaker> {
         let x_ref = match (&self.dm_ref, x_ref) {
             (Some(text), _) => parse_point(text).context("--dm-ref")?,
             (None, Some(x)) => x,
@@ -204,32 +170,33 @@ fn parse_point(text: &str) -> Result<Vec<f64>> {
         .collect()
 }
 
-enum Objective {
-    Function(Box<dyn TestFunction>),
-    External(ExternalObjective),
-    /// `--env ros2`: an environment node over ROS2 topics.
-    Remote(crate::ros2::RemoteObjective),
-}
-
 /// Everything `run` needs, validated before anything runs.
 struct Setup {
-    config: OptimizerConfig,
-    objective: Objective,
-    interactive: Interactive,
-    /// The DM (simulated, or over ROS2 with `--dm ros2`), in an interactive mode.
-    dm: Option<Box<dyn DecisionMaker>>,
+    session: SessionConfig,
+    objective: Box<dyn Objective>,
+    dm: Box<dyn DecisionMaker>,
 }
 
-/// Builds the optimizer configuration, the interactive settings and the objective from the
+/// The problem the flags name: its space, default direction and reference point, and how to
+/// build its objective once every setting is checked.
+enum Problem {
+    Function(Box<dyn ibo_core::functions::TestFunction>),
+    Command(String),
+    Task(Box<ibo_envs::Task>),
+    Ros2,
+}
+
+/// Builds the session configuration, the objective and the decision maker from the
 /// arguments. Every setting is checked before the objective command is started.
 fn setup(args: &OptimizeArgs) -> Result<Setup> {
     if args.budget <= 0 {
         bail!("--budget must be a positive number of evaluations, got {}", args.budget);
     }
-    let interactive = args.interactive.validate()?;
-    let mut remote_ref = None;
-    let (space, function, default_direction) = match (&args.function, &args.objective_cmd) {
-        (Some(name), _) => {
+    let mode = Mode::from(args.mode);
+    let metric = args.metric.metric()?.unwrap_or_else(MetricConfig::regular);
+    let proposal = args.metric.proposal()?.unwrap_or_default();
+    let (problem, space, x_ref) = match (&args.function, &args.objective_cmd, args.env) {
+        (Some(name), _, _) => {
             let f = by_name(name, args.dim)?;
             let space = match &args.bounds {
                 Some(b) => {
@@ -246,33 +213,40 @@ fn setup(args: &OptimizeArgs) -> Result<Setup> {
                 }
                 None => Space::from_bounds(&f.bounds())?,
             };
-            (space, Some(f), Direction::Minimize)
+            let x_ref = f.minimizers()[0].clone();
+            (Problem::Function(f), space, Some(x_ref))
         }
-        (None, Some(_)) => {
+        (None, Some(command), _) => {
             let bounds = args.bounds.as_ref().context(
                 "--objective-cmd needs --bounds \"lo:hi,lo:hi,...\" with one range per parameter",
             )?;
-            let space = Space::parse_bounds(bounds)?;
-            if !(args.objective_timeout.is_finite() && args.objective_timeout > 0.0) {
-                bail!("--objective-timeout must be a positive number of seconds");
+            positive_seconds(args.objective_timeout, "--objective-timeout")?;
+            (Problem::Command(command.clone()), Space::parse_bounds(bounds)?, None)
+        }
+        (None, None, Some(EnvArg::Ros2)) => {
+            let (space, x_ref) = args.ros2.space(args.bounds.as_deref())?;
+            (Problem::Ros2, space, x_ref)
+        }
+        (None, None, Some(env)) => {
+            if args.bounds.is_some() {
+                bail!("--bounds does not go with --env {env:?}: a task's bounds are its own");
             }
-            (space, None, Direction::Maximize)
+            let task = env.task().expect("not ros2").task();
+            let (space, x_ref) = (task.space().clone(), task.x_ref().to_vec());
+            (Problem::Task(Box::new(task)), space, Some(x_ref))
         }
-        (None, None) if args.remote.is_set() => {
-            let (space, x_ref) = args.remote.space(args.bounds.as_deref())?;
-            remote_ref = x_ref;
-            (space, None, Direction::Maximize)
-        }
-        (None, None) => bail!("give --function NAME or --objective-cmd CMD"),
+        (None, None, None) => bail!("give --function NAME, --objective-cmd CMD or --env ENV"),
     };
-    let dm = if !interactive.mode.is_interactive() {
-        None
-    } else if args.remote.remote_dm()? {
-        Some(args.remote.decision_maker()?)
-    } else {
-        let x_ref = function.as_ref().map(|f| f.minimizers()[0].clone()).or(remote_ref);
-        let dm: Box<dyn DecisionMaker> = Box::new(args.interactive.decision_maker(&space, x_ref)?);
-        Some(dm)
+    let default_direction = match problem {
+        Problem::Function(_) => Direction::Minimize,
+        _ => Direction::Maximize,
+    };
+    let dm: Box<dyn DecisionMaker> = match (mode.is_interactive(), args.dm.dm) {
+        (false, _) => Box::new(NoDecisionMaker),
+        (true, DmArg::Ros2) => {
+            crate::ros2::decision_maker(&args.ros2.namespace, args.dm.dm_timeout)?
+        }
+        (true, DmArg::Simulated) => Box::new(args.dm.simulated(&space, x_ref)?),
     };
     let mut config = OptimizerConfig::new(space);
     config.direction = if args.maximize {
@@ -282,8 +256,8 @@ fn setup(args: &OptimizeArgs) -> Result<Setup> {
     } else {
         default_direction
     };
-    config.kernel = args.kernel.parse::<Kernel>()?;
-    config.acquisition = Acquisition::from_name(&args.acquisition, args.kappa, args.lambda)?;
+    config.kernel = args.kernel.into();
+    config.acquisition = args.acquisition.build(args.kappa, args.lambda)?;
     config.initial_points = args.init;
     config.candidates = args.candidates;
     config.polish_starts = args.polish_starts;
@@ -291,104 +265,103 @@ fn setup(args: &OptimizeArgs) -> Result<Setup> {
     config.polish_iterations = args.polish_iterations;
     config.seed = args.seed;
     config.validate()?;
-    let objective = match (function, &args.objective_cmd) {
-        (Some(f), _) => Objective::Function(f),
-        (None, Some(cmd)) => Objective::External(ExternalObjective::spawn(
-            cmd,
-            Duration::from_secs_f64(args.objective_timeout),
-        )?),
-        (None, None) if args.remote.is_set() => {
-            Objective::Remote(args.remote.connect(config.space.dim())?)
-        }
-        (None, None) => unreachable!("checked above"),
-    };
-    Ok(Setup { config, objective, interactive, dm })
-}
-
-impl Objective {
-    fn evaluate(&mut self, x: &[f64], iteration: usize) -> Result<f64> {
-        match self {
-            Objective::Function(f) => Ok(f.value(x)),
-            Objective::External(ext) => {
-                let mut extra = serde_json::Map::new();
-                extra.insert("iteration".into(), json!(iteration));
-                ext.evaluate(x, &extra)
-                    .with_context(|| format!("evaluation {iteration} of the objective command"))
-            }
-            Objective::Remote(remote) => remote
-                .evaluate(x)
-                .with_context(|| format!("evaluation {iteration} on the ROS2 environment")),
-        }
-    }
-}
-
-/// One evaluation as printed.
-struct Line<'a> {
-    iteration: usize,
-    budget: usize,
-    x: &'a [f64],
-    y: f64,
-    best_y: f64,
-    ask_seconds: f64,
-    source: Source,
-    feedback: Option<&'a Feedback>,
-}
-
-fn print_line(out: &mut impl Write, json_lines: bool, line: &Line) -> Result<()> {
-    let Line { iteration, budget, x, y, best_y, ask_seconds, source, feedback } = *line;
-    if json_lines {
-        let mut object = json!({
-            "iteration": iteration, "x": x, "y": y, "best_y": best_y,
-            "ask_seconds": ask_seconds, "source": source.name(),
-        });
-        if let Some(feedback) = feedback {
-            object["feedback"] = serde_json::to_value(feedback)?;
-        }
-        writeln!(out, "{object}")?;
+    let session = if mode.is_interactive() {
+        SessionConfig { proposal, ..SessionConfig::new(config, mode, metric) }
     } else {
-        let kind = feedback.and_then(Feedback::kind).map(|k| format!(" ({k})")).unwrap_or_default();
-        writeln!(
-            out,
-            "[{iteration:>4}/{budget}] {:<4} y = {y:<14.6e} best = {best_y:<14.6e} ask {:.1} ms{kind}",
-            source.name(),
-            ask_seconds * 1e3
-        )?;
+        SessionConfig::library_default(config)
+    };
+    let dimension = session.optimizer.space.dim();
+    let objective: Box<dyn Objective> = match problem {
+        Problem::Function(f) => Box::new(FunctionObjective(f)),
+        Problem::Command(command) => {
+            let timeout = positive_seconds(args.objective_timeout, "--objective-timeout")?;
+            Box::new(ExternalObjective::spawn(&command, timeout).context("--objective-cmd")?)
+        }
+        Problem::Task(task) => task,
+        Problem::Ros2 => Box::new(crate::ros2::connect(&args.ros2, dimension)?),
+    };
+    Ok(Setup { session, objective, dm })
+}
+
+/// Prints one line (or JSON object) per episode, and draws the progress bar.
+struct Printer<'a> {
+    out: &'a mut dyn Write,
+    json: bool,
+    budget: usize,
+    progress: Progress,
+}
+
+impl Observer for Printer<'_> {
+    fn episode(
+        &mut self,
+        _session: &InteractiveOptimizer,
+        episode: &Episode,
+    ) -> std::result::Result<Flow, ObserverError> {
+        let Episode { x, y, best_y, source, ask_seconds, .. } = episode;
+        let iteration = episode.episode + 1;
+        let line = if self.json {
+            let mut object = json!({
+                "iteration": iteration, "x": x, "y": y, "best_y": best_y,
+                "ask_seconds": ask_seconds, "source": source.name(),
+            });
+            if let Some(feedback) = &episode.feedback {
+                object["feedback"] = serde_json::to_value(feedback)?;
+            }
+            object.to_string()
+        } else {
+            let kind = episode
+                .feedback
+                .as_ref()
+                .and_then(Feedback::kind)
+                .map(|k| format!(" ({k})"))
+                .unwrap_or_default();
+            format!(
+                "[{iteration:>4}/{}] {:<4} y = {y:<14.6e} best = {best_y:<14.6e} ask {:.1} ms{kind}",
+                self.budget,
+                source.name(),
+                ask_seconds * 1e3
+            )
+        };
+        let out = &mut self.out;
+        self.progress.suspend(|| -> std::io::Result<()> {
+            writeln!(out, "{line}")?;
+            out.flush()
+        })?;
+        self.progress.step(|| format!("best {best_y:.6e}"));
+        Ok(Flow::Continue(()))
     }
-    out.flush()?;
-    Ok(())
 }
 
 pub fn run(args: OptimizeArgs) -> Result<()> {
-    let Setup { config, mut objective, interactive, dm } = setup(&args)?;
+    let Setup { session, mut objective, mut dm } = setup(&args)?;
     let budget = args.budget as usize;
+    let mode = session.mode;
+    let mut session = InteractiveOptimizer::new(session)?;
     let stdout = std::io::stdout();
     let mut out = stdout.lock();
-    let (optimizer, interactions) = match dm {
-        None => (run_baseline(config, &mut objective, budget, args.json, &mut out)?, 0),
-        Some(mut dm) => {
-            let session_config = SessionConfig {
-                optimizer: config,
-                mode: interactive.mode,
-                metric: interactive.metric,
-                proposal: interactive.proposal,
-            };
-            let session = run_interactive(
-                session_config,
-                &mut objective,
-                dm.as_mut(),
-                budget,
-                args.json,
-                &mut out,
-            )?;
-            let interactions = session.proposal().interactions();
-            (session.optimizer().clone(), interactions)
-        }
+    let mut printer = Printer {
+        out: &mut out,
+        json: args.json,
+        budget,
+        progress: Progress::new(budget as u64, "evaluations"),
     };
+    let result = ibo_interactive::run(
+        &mut session,
+        objective.as_mut(),
+        dm.as_mut(),
+        budget,
+        &mut [&mut printer],
+    );
+    let progress = printer.progress;
+    progress.finish();
+    result?;
+    let interactions = session.proposal().interactions();
+    let optimizer = session.optimizer();
     let best = optimizer.best().context("no evaluations were made")?;
     if args.json {
         let summary = json!({
             "summary": true, "best_x": best.x, "best_y": best.y,
-            "mode": interactive.mode.name(), "interactions": interactions,
+            "mode": mode.name(), "interactions": interactions,
         });
         writeln!(out, "{summary}")?;
     } else {
@@ -400,80 +373,10 @@ pub fn run(args: OptimizeArgs) -> Result<()> {
             .map(|(p, v)| format!("{} = {v:.6}", p.name))
             .collect();
         writeln!(out, "best value {:.6e} at {}", best.y, names.join(", "))?;
-        if interactive.mode.is_interactive() {
-            writeln!(out, "{} interactions ({} mode)", interactions, interactive.mode)?;
+        if mode.is_interactive() {
+            writeln!(out, "{} interactions ({} mode)", interactions, mode)?;
         }
     }
-    if let Objective::External(ext) = objective {
-        ext.close()?;
-    }
+    objective.finish()?;
     Ok(())
-}
-
-/// The plain optimizer: `ask()` (default quasi-random candidates), evaluate, `tell`.
-fn run_baseline(
-    config: OptimizerConfig,
-    objective: &mut Objective,
-    budget: usize,
-    json_lines: bool,
-    out: &mut impl Write,
-) -> Result<Optimizer> {
-    let mut optimizer = Optimizer::new(config)?;
-    for iteration in 1..=budget {
-        let source = if optimizer.in_initial_design() { Source::Init } else { Source::Bo };
-        let start = Instant::now();
-        let x = optimizer.ask()?;
-        let ask_seconds = start.elapsed().as_secs_f64();
-        let y = objective.evaluate(&x, iteration)?;
-        optimizer.tell(&x, y)?;
-        let best_y = optimizer.best().map(|o| o.y).unwrap_or(y);
-        let line =
-            Line { iteration, budget, x: &x, y, best_y, ask_seconds, source, feedback: None };
-        print_line(out, json_lines, &line)?;
-    }
-    Ok(optimizer)
-}
-
-/// Algorithm 1 with the simulated DM, one [`InteractiveOptimizer::run_episode`] per
-/// evaluation. A failed evaluation of the objective command is told as NaN, which the loop
-/// rejects with the point still open; the command's error is then returned.
-fn run_interactive(
-    config: SessionConfig,
-    objective: &mut Objective,
-    dm: &mut dyn DecisionMaker,
-    budget: usize,
-    json_lines: bool,
-    out: &mut impl Write,
-) -> Result<InteractiveOptimizer> {
-    let mut session = InteractiveOptimizer::new(config)?;
-    for iteration in 1..=budget {
-        let start = Instant::now();
-        let mut ask_seconds = 0.0;
-        let mut failure = None;
-        let evaluate = |x: &[f64]| {
-            ask_seconds = start.elapsed().as_secs_f64();
-            objective.evaluate(x, iteration).unwrap_or_else(|error| {
-                failure = Some(error);
-                f64::NAN
-            })
-        };
-        let result = session.run_episode(evaluate, dm);
-        if let Some(error) = failure {
-            return Err(error);
-        }
-        let episode = result?;
-        let best_y = session.optimizer().best().map(|o| o.y).unwrap_or(episode.y);
-        let line = Line {
-            iteration,
-            budget,
-            x: &episode.x,
-            y: episode.y,
-            best_y,
-            ask_seconds,
-            source: episode.source,
-            feedback: episode.feedback.as_ref(),
-        };
-        print_line(out, json_lines, &line)?;
-    }
-    Ok(session)
 }

@@ -2,9 +2,14 @@
 //! `ibo optimize`. The DDS code lives in `ibo-ros2`, behind the cargo feature `ros2`; without
 //! it these commands explain how to rebuild.
 
-use anyhow::{bail, Context, Result};
+use crate::args::{positive_seconds, Ros2EnvArgs};
+use crate::choices::{Choice, TaskArg};
+#[cfg(not(feature = "ros2"))]
+use anyhow::bail;
+use anyhow::Result;
 use clap::{Args, Subcommand};
-use ibo_core::Space;
+use ibo_core::{EvalContext, Objective, ObjectiveError};
+#[cfg(feature = "ros2")]
 use std::time::Duration;
 
 /// `ibo ros2 ...`.
@@ -23,8 +28,8 @@ enum Ros2Command {
 #[derive(Args, Debug)]
 struct EnvNodeArgs {
     /// Task to run: cartpole | reacher | panda.
-    #[arg(long)]
-    env: String,
+    #[arg(long, value_parser = Choice::<TaskArg>::new("task"))]
+    env: TaskArg,
     /// ROS2 namespace of the topics.
     #[arg(long, default_value = "/ibo")]
     namespace: String,
@@ -47,144 +52,75 @@ struct EnvNodeArgs {
 const NO_FEATURE: &str = "this ibo was built without ROS2 support; rebuild it with \
     `cargo build --release -p ibo-cli --features ros2`";
 
-/// The `--env ros2` options of `ibo optimize`.
-#[derive(Args, Debug)]
-pub struct RemoteArgs {
-    /// Environment: `ros2` evaluates each episode on an environment node over ROS2 topics
-    /// (`ibo ros2 env`, or a robot). Needs --ros2-task or --bounds.
-    #[arg(long, conflicts_with_all = ["function", "objective_cmd"])]
-    pub env: Option<String>,
-    /// ROS2 namespace of the topics (with --env ros2).
-    #[arg(long, default_value = "/ibo", requires = "env")]
-    pub namespace: String,
-    /// Seconds to wait for each episode's return (with --env ros2).
-    #[arg(long, default_value_t = 60.0, requires = "env")]
-    pub episode_timeout: f64,
-    /// Seconds without a reply after which the parameters are sent again (with --env ros2).
-    #[arg(long, default_value_t = 5.0, requires = "env")]
-    pub resend_interval: f64,
-    /// The remote environment's task (cartpole | reacher | panda): gives the bounds, the
-    /// parameter names and the simulated DM's reference. Otherwise give --bounds.
-    #[arg(long, requires = "env")]
-    pub ros2_task: Option<String>,
-    /// Decision maker of the interactive modes: `simulated` (default) or `ros2`, which
-    /// publishes each query on NS/dm/query and waits for the answer on NS/dm/answer.
-    #[arg(long, default_value = "simulated")]
-    pub dm: String,
-    /// Seconds to wait for a ROS2 decision maker's answer before skipping the query.
-    #[arg(long, default_value_t = 300.0)]
-    pub dm_timeout: f64,
-}
-
-fn positive_seconds(value: f64, flag: &str) -> Result<Duration> {
-    if !(value.is_finite() && value > 0.0) {
-        bail!("{flag} must be a positive number of seconds, got {value}");
+/// Connects to the environment node's topics for a theta of length `dimension`.
+pub fn connect(args: &Ros2EnvArgs, dimension: usize) -> Result<RemoteObjective> {
+    let episode_timeout = positive_seconds(args.episode_timeout, "--episode-timeout")?;
+    let resend_interval = positive_seconds(args.resend_interval, "--resend-interval")?;
+    #[cfg(feature = "ros2")]
+    {
+        let mut config = ibo_ros2::RemoteEnvironmentConfig::new(dimension);
+        config.namespace = args.namespace.clone();
+        config.episode_timeout = episode_timeout;
+        config.resend_interval = resend_interval;
+        let remote = ibo_ros2::RemoteEnvironment::connect(config)?;
+        Ok(RemoteObjective(Box::new(remote)))
     }
-    Ok(Duration::from_secs_f64(value))
-}
-
-impl RemoteArgs {
-    /// True if `--env` was given.
-    pub fn is_set(&self) -> bool {
-        self.env.is_some()
-    }
-
-    /// True if the interactive modes should ask over ROS2.
-    pub fn remote_dm(&self) -> Result<bool> {
-        match self.dm.as_str() {
-            "simulated" => Ok(false),
-            "ros2" => Ok(true),
-            other => bail!("--dm takes `simulated` or `ros2`, got `{other}`"),
-        }
-    }
-
-    /// The search space (from --ros2-task, or --bounds) and the task's reference point.
-    pub fn space(&self, bounds: Option<&str>) -> Result<(Space, Option<Vec<f64>>)> {
-        match self.env.as_deref() {
-            Some("ros2") => {}
-            Some(other) => {
-                bail!("--env takes `ros2` (an environment node over ROS2), got `{other}`")
-            }
-            None => bail!("give --env ros2"),
-        }
-        positive_seconds(self.episode_timeout, "--episode-timeout")?;
-        positive_seconds(self.resend_interval, "--resend-interval")?;
-        match (&self.ros2_task, bounds) {
-            (Some(_), Some(_)) => bail!("give either --ros2-task or --bounds, not both"),
-            (Some(name), None) => {
-                let task = ibo_envs::task(name).context("--ros2-task")?;
-                let parameters = task
-                    .parameter_bounds()
-                    .into_iter()
-                    .map(|(name, lo, hi)| ibo_core::space::Parameter::new(name, lo, hi))
-                    .collect();
-                Ok((Space::new(parameters)?, Some(task.x_ref().to_vec())))
-            }
-            (None, Some(text)) => Ok((Space::parse_bounds(text)?, None)),
-            (None, None) => bail!(
-                "--env ros2 needs the remote environment's bounds: --ros2-task NAME \
-                 (cartpole, reacher, panda) or --bounds \"lo:hi,lo:hi,...\""
-            ),
-        }
-    }
-
-    /// Connects to the topics for a theta of length `dimension`.
-    pub fn connect(&self, dimension: usize) -> Result<RemoteObjective> {
-        #[cfg(feature = "ros2")]
-        {
-            let mut config = ibo_ros2::RemoteEnvironmentConfig::new(dimension);
-            config.namespace = self.namespace.clone();
-            config.episode_timeout = positive_seconds(self.episode_timeout, "--episode-timeout")?;
-            config.resend_interval = positive_seconds(self.resend_interval, "--resend-interval")?;
-            let remote = ibo_ros2::RemoteEnvironment::connect(config)?;
-            Ok(RemoteObjective(Box::new(remote)))
-        }
-        #[cfg(not(feature = "ros2"))]
-        {
-            let _ = dimension;
-            bail!("{NO_FEATURE}")
-        }
-    }
-
-    /// The ROS2 decision maker.
-    pub fn decision_maker(&self) -> Result<Box<dyn ibo_interactive::DecisionMaker>> {
-        let timeout = positive_seconds(self.dm_timeout, "--dm-timeout")?;
-        #[cfg(feature = "ros2")]
-        {
-            let dm = ibo_ros2::RemoteDecisionMaker::connect(&self.namespace, timeout)?;
-            Ok(Box::new(ReportingDm(dm)))
-        }
-        #[cfg(not(feature = "ros2"))]
-        {
-            let _ = timeout;
-            bail!("{NO_FEATURE}")
-        }
+    #[cfg(not(feature = "ros2"))]
+    {
+        let _ = (dimension, episode_timeout, resend_interval);
+        bail!("{NO_FEATURE}")
     }
 }
 
-/// The `--env ros2` objective: J(theta) from an environment node.
+/// The ROS2 decision maker on `namespace`, skipping a query after `timeout` seconds.
+pub fn decision_maker(
+    namespace: &str,
+    timeout: f64,
+) -> Result<Box<dyn ibo_interactive::DecisionMaker>> {
+    let timeout = positive_seconds(timeout, "--dm-timeout")?;
+    #[cfg(feature = "ros2")]
+    {
+        let dm = ibo_ros2::RemoteDecisionMaker::connect(namespace, timeout)?;
+        Ok(Box::new(ReportingDm(dm)))
+    }
+    #[cfg(not(feature = "ros2"))]
+    {
+        let _ = (namespace, timeout);
+        bail!("{NO_FEATURE}")
+    }
+}
+
+/// The `--env ros2` objective: J(theta) from an environment node, reporting re-sends and
+/// dropped replies on stderr.
 #[cfg(feature = "ros2")]
 pub struct RemoteObjective(Box<ibo_ros2::RemoteEnvironment>);
 /// The `--env ros2` objective (never built without the `ros2` feature).
 #[cfg(not(feature = "ros2"))]
 pub struct RemoteObjective(std::convert::Infallible);
 
-impl RemoteObjective {
-    /// J(theta), reporting re-sends and dropped replies on stderr.
-    pub fn evaluate(&mut self, x: &[f64]) -> Result<f64> {
+impl Objective for RemoteObjective {
+    fn evaluate(
+        &mut self,
+        x: &[f64],
+        context: &EvalContext,
+    ) -> std::result::Result<f64, ObjectiveError> {
         #[cfg(feature = "ros2")]
         {
-            let result = self.0.evaluate(x);
+            let result = Objective::evaluate(self.0.as_mut(), x, context);
             for event in self.0.drain_events() {
                 eprintln!("ros2: {}", describe(&event));
             }
-            Ok(result?)
+            result
         }
         #[cfg(not(feature = "ros2"))]
         {
-            let _ = x;
+            let _ = (x, context);
             match self.0 {}
         }
+    }
+
+    fn describe(&self) -> String {
+        "the ROS2 environment".into()
     }
 }
 
@@ -211,8 +147,8 @@ struct ReportingDm(ibo_ros2::RemoteDecisionMaker);
 
 #[cfg(feature = "ros2")]
 impl ibo_interactive::DecisionMaker for ReportingDm {
-    fn query(&mut self, query: &ibo_interactive::Query) -> ibo_interactive::Feedback {
-        let feedback = self.0.query(query);
+    fn respond(&mut self, query: &ibo_interactive::Query) -> ibo_interactive::Reply {
+        let reply = self.0.respond(query);
         for event in self.0.drain_events() {
             match event {
                 ibo_ros2::DmEvent::Rejected { query_id, reason } => {
@@ -223,14 +159,14 @@ impl ibo_interactive::DecisionMaker for ReportingDm {
                 }
             }
         }
-        feedback
+        reply
     }
 }
 
 /// `ibo ros2 env`: serves episodes until killed (or `--episodes`), one line per episode.
 pub fn run(args: Ros2Args) -> Result<()> {
     let Ros2Command::Env(args) = args.command;
-    let task = ibo_envs::task(&args.env).context("--env")?;
+    let task = ibo_envs::TaskName::from(args.env).task();
     #[cfg(feature = "ros2")]
     {
         serve(task, &args)

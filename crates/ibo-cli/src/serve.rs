@@ -1,9 +1,12 @@
 //! `ibo serve` (the web GUI as the decision maker) and `ibo session` (summary and export of a
 //! session file). Both only parse arguments and call `ibo_web`.
 
+use crate::args::{MetricArgs, Ros2EnvArgs};
+use crate::choices::{Choice, EnvArg, ModeArg};
 use anyhow::{Context, Result};
 use clap::Args;
-use ibo_interactive::MetricConfig;
+use ibo_envs::TaskName;
+use ibo_interactive::Mode;
 use ibo_web::{ServeOptions, Server, SessionStore, SpecRequest, SqliteStore};
 use std::path::PathBuf;
 
@@ -12,39 +15,15 @@ pub struct ServeArgs {
     /// cartpole | reacher | panda (default cartpole), or `ros2`: episodes run on an
     /// environment node over ROS2 topics (`ibo ros2 env`, or a robot; needs --ros2-task and a
     /// build with `--features ros2`).
-    #[arg(long)]
-    pub env: Option<String>,
-    /// With --env ros2: the remote environment's task (cartpole | reacher | panda), which gives
-    /// the bounds, the parameter names and what the page draws.
-    #[arg(long)]
-    pub ros2_task: Option<String>,
-    /// With --env ros2: namespace of the topics.
-    #[arg(long, default_value = "/ibo")]
-    pub namespace: String,
-    /// With --env ros2: seconds to wait for each episode's return.
-    #[arg(long, default_value_t = 60.0)]
-    pub episode_timeout: f64,
-    /// With --env ros2: seconds without a reply after which the parameters are sent again.
-    #[arg(long, default_value_t = 5.0)]
-    pub resend_interval: f64,
+    #[arg(long, value_parser = Choice::<EnvArg>::new("environment"))]
+    pub env: Option<EnvArg>,
+    #[command(flatten)]
+    pub ros2: Ros2EnvArgs,
     /// preference | shaping | mixture (default mixture).
-    #[arg(long)]
-    pub mode: Option<String>,
-    /// When to ask you: random | regular | improvement (default regular).
-    #[arg(long)]
-    pub metric: Option<String>,
-    /// Random metric: ask when a uniform draw exceeds epsilon, in [0, 1].
-    #[arg(long, allow_negative_numbers = true)]
-    pub epsilon: Option<f64>,
-    /// Regular metric: ask every N episodes (default 25).
-    #[arg(long)]
-    pub every: Option<usize>,
-    /// Improvement metric: window in episodes.
-    #[arg(long)]
-    pub window: Option<usize>,
-    /// Improvement metric: ask when the relative improvement per episode falls below this.
-    #[arg(long, allow_negative_numbers = true)]
-    pub threshold: Option<f64>,
+    #[arg(long, value_parser = Choice::<ModeArg>::new("mode"))]
+    pub mode: Option<ModeArg>,
+    #[command(flatten)]
+    pub metric: MetricArgs,
     /// Episodes of the session (default 150 for cartpole, 50 otherwise).
     #[arg(long)]
     pub episodes: Option<usize>,
@@ -57,9 +36,6 @@ pub struct ServeArgs {
     /// Seed of the optimizer, the metric and the episodes' start states (default 0).
     #[arg(long)]
     pub seed: Option<u64>,
-    /// sigma_pref of eq. 9: variance of a preferred parameter in unit-cube units (default 0.01).
-    #[arg(long, allow_negative_numbers = true)]
-    pub sigma_pref: Option<f64>,
     /// Session file: resumed if it exists, created otherwise (default ./ibo-ENV.sqlite).
     #[arg(long)]
     pub session: Option<PathBuf>,
@@ -75,98 +51,74 @@ pub struct ServeArgs {
 }
 
 impl ServeArgs {
-    /// The metric from --metric and its options; `None` when none of them is given.
-    fn metric(&self) -> Result<Option<MetricConfig>> {
-        let given = self.metric.is_some()
-            || self.epsilon.is_some()
-            || self.every.is_some()
-            || self.window.is_some()
-            || self.threshold.is_some();
-        if !given {
-            return Ok(None);
-        }
-        let name = self.metric.as_deref().unwrap_or("regular");
-        let metric = match name.parse::<MetricConfig>().context("--metric")? {
-            MetricConfig::Random { epsilon } => {
-                MetricConfig::Random { epsilon: self.epsilon.unwrap_or(epsilon) }
-            }
-            MetricConfig::Regular { every } => {
-                MetricConfig::Regular { every: self.every.unwrap_or(every) }
-            }
-            MetricConfig::Improvement { window, threshold } => MetricConfig::Improvement {
-                window: self.window.unwrap_or(window),
-                threshold: self.threshold.unwrap_or(threshold),
-            },
-        };
-        Ok(Some(metric))
-    }
-
     /// The local task the session is about: --env, or --ros2-task with --env ros2.
-    fn task_name(&self) -> Result<Option<String>> {
-        match (self.env.as_deref(), &self.ros2_task) {
-            (Some("ros2"), Some(task)) => Ok(Some(task.clone())),
-            (Some("ros2"), None) => anyhow::bail!(
+    fn task_name(&self) -> Result<Option<TaskName>> {
+        match (self.env, self.ros2.ros2_task) {
+            (Some(EnvArg::Ros2), Some(task)) => Ok(Some(task.into())),
+            (Some(EnvArg::Ros2), None) => anyhow::bail!(
                 "--env ros2 needs --ros2-task cartpole|reacher|panda: the remote environment's \
                  task gives the bounds and what the page draws"
             ),
             (_, Some(_)) => anyhow::bail!("--ros2-task goes with --env ros2"),
-            (env, None) => Ok(env.map(str::to_string)),
+            (env, None) => Ok(env.and_then(EnvArg::task)),
         }
     }
 
-    /// With --env ros2, the evaluator that sends each episode to an environment node.
-    fn evaluator(&self, dimension: usize) -> Result<Option<ibo_web::SharedEvaluator>> {
-        if self.env.as_deref() != Some("ros2") {
+    /// With --env ros2, the objective that sends each episode to an environment node.
+    fn objective(&self, dimension: usize) -> Result<Option<ibo_web::SharedObjective>> {
+        if self.env != Some(EnvArg::Ros2) {
             return Ok(None);
         }
-        let remote = crate::ros2::RemoteArgs {
-            env: Some("ros2".into()),
-            namespace: self.namespace.clone(),
-            episode_timeout: self.episode_timeout,
-            resend_interval: self.resend_interval,
-            ros2_task: self.ros2_task.clone(),
-            dm: "simulated".into(),
-            dm_timeout: 300.0,
-        };
-        remote.space(None)?;
-        let objective = remote.connect(dimension)?;
-        let evaluator = RemoteEvaluator { objective, namespace: self.namespace.clone() };
-        Ok(Some(ibo_web::SharedEvaluator::new(Box::new(evaluator))))
+        self.ros2.space(None)?;
+        let objective = crate::ros2::connect(&self.ros2, dimension)?;
+        Ok(Some(ibo_web::SharedObjective::new(Box::new(objective))))
     }
 
     fn request(&self) -> Result<SpecRequest> {
         Ok(SpecRequest {
-            env: self.task_name()?,
-            mode: self.mode.as_deref().map(str::parse).transpose().context("--mode")?,
-            metric: self.metric()?,
+            env: self.task_name()?.map(|t| t.name().to_string()),
+            mode: self.mode.map(Mode::from),
+            metric: self.metric.metric()?,
             episodes: self.episodes,
             initial_points: self.init,
             candidates: self.candidates,
             seed: self.seed,
-            sigma_pref: self.sigma_pref,
+            sigma_pref: self.metric.sigma_pref,
         })
     }
 }
 
-/// Episodes on an environment node over ROS2 (`ibo serve --env ros2`).
-struct RemoteEvaluator {
-    objective: crate::ros2::RemoteObjective,
-    namespace: String,
+/// The flag of a setting the web library names (`None`: the CLI has no flag for it).
+fn flag(setting: ibo_web::Setting) -> Option<&'static str> {
+    use ibo_web::Setting;
+    Some(match setting {
+        Setting::Env => "--env",
+        Setting::Mode => "--mode",
+        Setting::Metric => "--metric",
+        Setting::Episodes => "--episodes",
+        Setting::InitialPoints => "--init",
+        Setting::Candidates => "--candidates",
+        Setting::Seed => "--seed",
+        Setting::SigmaPref => "--sigma-pref",
+        Setting::Session => "--session FILE",
+        Setting::Host => "--host, with --token TOKEN",
+        Setting::Token => "--token",
+        Setting::Port => "--port",
+        Setting::BodyLimit => return None,
+    })
 }
 
-impl ibo_web::Evaluator for RemoteEvaluator {
-    fn evaluate(&mut self, x: &[f64], _seed: u64) -> std::result::Result<f64, String> {
-        self.objective.evaluate(x).map_err(|error| format!("{error:#}"))
-    }
-
-    fn describe(&self) -> String {
-        format!("an environment node over ROS2 topics in {}", self.namespace)
+/// The web library's error in the CLI's words: the setting it names gets its flag.
+fn with_flags(error: ibo_web::Error) -> anyhow::Error {
+    match error.setting().and_then(flag) {
+        Some(flag) => anyhow::anyhow!("{error} [{flag}]"),
+        None => error.into(),
     }
 }
 
 pub fn run(args: ServeArgs) -> Result<()> {
     let request = args.request()?;
-    let env = args.task_name()?.unwrap_or_else(|| "cartpole".into());
+    let env = args.task_name()?.unwrap_or(TaskName::Cartpole);
     let session =
         args.session.clone().unwrap_or_else(|| PathBuf::from(format!("ibo-{env}.sqlite")));
     let mut options = ServeOptions::new(session.clone(), request);
@@ -174,8 +126,8 @@ pub fn run(args: ServeArgs) -> Result<()> {
     options.port = args.port;
     options.token = args.token.clone();
     options.handle_ctrl_c = true;
-    options.evaluator = args.evaluator(ibo_envs::task(&env)?.dimension())?;
-    let server = Server::start(options)?;
+    options.objective = args.objective(env.task().dimension())?;
+    let server = Server::start(options).map_err(with_flags)?;
     let state = if server.created() {
         "new session".to_string()
     } else {

@@ -10,6 +10,7 @@
 
 pub mod acquisition;
 pub mod error;
+pub mod external;
 pub mod fit;
 pub mod functions;
 pub mod gp;
@@ -17,6 +18,7 @@ pub mod kernel;
 pub mod lbfgs;
 pub mod linalg;
 pub mod normal;
+pub mod objective;
 pub mod optimizer;
 pub mod rng;
 pub mod sampler;
@@ -25,6 +27,7 @@ pub mod space;
 pub use acquisition::Acquisition;
 pub use error::{Error, Result};
 pub use kernel::{Hyperparameters, Kernel};
+pub use objective::{evaluation_seed, EvalContext, Objective, ObjectiveError};
 pub use optimizer::{Direction, Observation, Optimizer, OptimizerConfig};
 pub use rng::Rng;
 pub use space::{Parameter, Space};

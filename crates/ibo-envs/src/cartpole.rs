@@ -15,7 +15,9 @@
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 
-use crate::env::{check_action, json_array, ActionSpec, Environment, ObservationSpec, TimeStep};
+use crate::env::{
+    check_action, json_array, ActionSpec, Environment, ObservationSpec, Recordable, TimeStep,
+};
 use crate::error::EnvError;
 use ibo_core::Rng;
 
@@ -171,15 +173,6 @@ impl Environment for CartPole {
         }
     }
 
-    fn state_names(&self) -> Vec<String> {
-        vec![
-            "cart_position [m]".into(),
-            "cart_velocity [m/s]".into(),
-            "pole_angle [rad]".into(),
-            "pole_angular_velocity [rad/s]".into(),
-        ]
-    }
-
     fn control_period(&self) -> f64 {
         TAU
     }
@@ -193,20 +186,6 @@ impl Environment for CartPole {
         let b = self.config.start_bound;
         let start = std::array::from_fn(|_| rng.uniform_range(-b, b));
         self.begin(start)
-    }
-
-    fn reset_to(&mut self, start_state: &serde_json::Value) -> Result<TimeStep, EnvError> {
-        let state = json_array::<4>(
-            "cartpole",
-            start_state,
-            "state",
-            r#"{"state": [0.0, 0.0, 0.02, 0.0]} (x m, x_dot m/s, theta rad, theta_dot rad/s)"#,
-        )?;
-        Ok(self.begin(state))
-    }
-
-    fn start_state(&self) -> serde_json::Value {
-        json!({ "state": self.start })
     }
 
     fn step(&mut self, action: &[f64]) -> Result<TimeStep, EnvError> {
@@ -227,6 +206,31 @@ impl Environment for CartPole {
 
     fn observation(&self) -> &[f64] {
         &self.state
+    }
+}
+
+impl Recordable for CartPole {
+    fn state_names(&self) -> Vec<String> {
+        vec![
+            "cart_position [m]".into(),
+            "cart_velocity [m/s]".into(),
+            "pole_angle [rad]".into(),
+            "pole_angular_velocity [rad/s]".into(),
+        ]
+    }
+
+    fn reset_to(&mut self, start_state: &serde_json::Value) -> Result<TimeStep, EnvError> {
+        let state = json_array::<4>(
+            "cartpole",
+            start_state,
+            "state",
+            r#"{"state": [0.0, 0.0, 0.02, 0.0]} (x m, x_dot m/s, theta rad, theta_dot rad/s)"#,
+        )?;
+        Ok(self.begin(state))
+    }
+
+    fn start_state(&self) -> serde_json::Value {
+        json!({ "state": self.start })
     }
 
     fn state(&self) -> &[f64] {

@@ -1,13 +1,13 @@
 //! A conformance check every [`Environment`] must pass (after dm_env's
 //! `EnvironmentTestMixin`). A real robot's implementation can run it too, on a short episode.
 
-use crate::env::{Environment, StepType};
+use crate::env::{Recordable, StepType};
 use crate::error::EnvError;
 use ibo_core::Rng;
 
 /// Random actions spanning 1.5 times the spec's range (so that some are out of spec), plus the
 /// infinities once each, drawn from `Rng::seed_from_u64(seed)`.
-fn action_sequence(env: &dyn Environment, seed: u64, steps: usize) -> Vec<Vec<f64>> {
+fn action_sequence(env: &dyn Recordable, seed: u64, steps: usize) -> Vec<Vec<f64>> {
     let spec = env.action_spec();
     let mut rng = Rng::seed_from_u64(seed);
     (0..steps)
@@ -29,7 +29,7 @@ fn action_sequence(env: &dyn Environment, seed: u64, steps: usize) -> Vec<Vec<f6
 }
 
 /// What the environment must apply for `action`: clipped to the spec, and rounded when discrete.
-fn expected_applied(env: &dyn Environment, action: &[f64]) -> Vec<f64> {
+fn expected_applied(env: &dyn Recordable, action: &[f64]) -> Vec<f64> {
     let spec = env.action_spec();
     action
         .iter()
@@ -51,7 +51,7 @@ struct Episode {
     step_types: Vec<StepType>,
 }
 
-fn run(env: &mut dyn Environment, actions: &[Vec<f64>]) -> Result<Episode, String> {
+fn run(env: &mut dyn Recordable, actions: &[Vec<f64>]) -> Result<Episode, String> {
     let obs_dim = env.observation_spec().dimension();
     let state_dim = env.state_names().len();
     let mut episode = Episode {
@@ -103,7 +103,7 @@ fn run(env: &mut dyn Environment, actions: &[Vec<f64>]) -> Result<Episode, Strin
 /// 4. The episode ends with `Last` within `max_steps()`; discount 0 only on `Last`; rewards
 ///    sum to the trace's return; `step` after `Last` fails with `EpisodeOver`.
 /// 5. A wrong-length action and a NaN action fail with their errors and change nothing.
-pub fn check(env: &mut dyn Environment, seed: u64) -> Result<(), String> {
+pub fn check(env: &mut dyn Recordable, seed: u64) -> Result<(), String> {
     let max_steps = env.max_steps();
     let actions = action_sequence(env, seed, max_steps + 1);
 

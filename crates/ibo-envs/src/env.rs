@@ -93,12 +93,13 @@ impl ActionSpec {
     }
 }
 
-/// A simulated (or, later, real) system in dm_env's shape.
+/// A simulated (or, later, real) system in dm_env's shape: specs, reset and step.
 ///
 /// The contract every implementation keeps (checked by [`crate::conformance::check`]):
 /// the same seed gives the same episode; observations have `observation_spec().dimension()`
 /// components; the applied action lies within `action_spec()`; rewards sum to the return;
-/// after a `Last` step, `step` fails until `reset`.
+/// after a `Last` step, `step` fails until `reset`. What a GUI needs to draw and replay an
+/// episode is the second trait, [`Recordable`].
 pub trait Environment: Send {
     /// Short name, e.g. `"cartpole"`.
     fn name(&self) -> &str;
@@ -106,34 +107,59 @@ pub trait Environment: Send {
     fn observation_spec(&self) -> ObservationSpec;
     /// Action layout and bounds.
     fn action_spec(&self) -> ActionSpec;
-    /// Names (with units) of the components of [`Environment::state`].
-    fn state_names(&self) -> Vec<String>;
     /// Control period: simulated seconds per `step`.
     fn control_period(&self) -> f64;
     /// Time limit in steps (the episode is truncated after this many).
     fn max_steps(&self) -> usize;
     /// Starts an episode from a start state drawn with `ibo_core::Rng::seed_from_u64(seed)`.
     fn reset(&mut self, seed: u64) -> TimeStep;
-    /// Starts an episode from an explicit start state (the JSON format is documented by each
-    /// environment and is what [`Environment::start_state`] returns).
-    fn reset_to(&mut self, start_state: &serde_json::Value) -> Result<TimeStep, EnvError>;
-    /// The current episode's start state, in `reset_to`'s JSON format.
-    fn start_state(&self) -> serde_json::Value;
     /// Applies `action` (clipped to the spec) for one control period.
     fn step(&mut self, action: &[f64]) -> Result<TimeStep, EnvError>;
     /// The current observation, `observation_spec().dimension()` values.
     fn observation(&self) -> &[f64];
-    /// The full simulator state, `state_names().len()` values.
-    fn state(&self) -> &[f64];
-    /// The action applied by the last step, after clipping (zeros before the first step).
-    fn applied_action(&self) -> &[f64];
-    /// Fingertip or end-effector position in the plane, metres, where the system has one.
-    fn effector_position(&self) -> Option<[f64; 2]>;
-    /// Static geometry a GUI needs to draw the episode (targets, zones, link lengths), in
-    /// metres; the keys are documented per environment.
-    fn scene(&self) -> serde_json::Value;
+}
+
+/// An environment whose episodes can be recorded as a [`Trace`] (state, applied action,
+/// effector, scenery) and replayed from an explicit start state. The defaults suit a system
+/// whose state is its observation and that has no effector or scenery to draw.
+pub trait Recordable: Environment {
     /// Steps taken in the current episode.
     fn steps_taken(&self) -> usize;
+    /// The action applied by the last step, after clipping (zeros before the first step).
+    fn applied_action(&self) -> &[f64];
+    /// Names (with units) of the components of [`Recordable::state`]; by default the
+    /// observation's names.
+    fn state_names(&self) -> Vec<String> {
+        self.observation_spec().names
+    }
+    /// The full simulator state, `state_names().len()` values; by default the observation.
+    fn state(&self) -> &[f64] {
+        self.observation()
+    }
+    /// Starts an episode from an explicit start state (the JSON format is documented by each
+    /// environment and is what [`Recordable::start_state`] returns). By default an error: the
+    /// environment cannot be replayed.
+    fn reset_to(&mut self, _start_state: &serde_json::Value) -> Result<TimeStep, EnvError> {
+        Err(EnvError::InvalidConfig(format!(
+            "`{}` cannot start from an explicit state; replay needs an environment that \
+             implements Recordable::reset_to",
+            self.name()
+        )))
+    }
+    /// The current episode's start state, in `reset_to`'s JSON format (by default null).
+    fn start_state(&self) -> serde_json::Value {
+        serde_json::Value::Null
+    }
+    /// Fingertip or end-effector position in the plane, metres, where the system has one (by
+    /// default none).
+    fn effector_position(&self) -> Option<[f64; 2]> {
+        None
+    }
+    /// Static geometry a GUI needs to draw the episode (targets, zones, link lengths), in
+    /// metres; the keys are documented per environment (by default an empty object).
+    fn scene(&self) -> serde_json::Value {
+        serde_json::json!({})
+    }
 }
 
 /// One step of a [`Trace`]: the state after the step and what produced it.
@@ -180,7 +206,7 @@ pub struct Trace {
 }
 
 impl Trace {
-    fn begin(env: &dyn Environment) -> Self {
+    fn begin(env: &dyn Recordable) -> Self {
         let spec = env.action_spec();
         Self {
             environment: env.name().to_string(),
@@ -197,7 +223,7 @@ impl Trace {
         }
     }
 
-    fn record(&mut self, env: &dyn Environment, time_step: TimeStep) {
+    fn record(&mut self, env: &dyn Recordable, time_step: TimeStep) {
         self.episode_return += time_step.reward;
         if time_step.is_last() && time_step.discount < 0.5 {
             self.terminated = true;
@@ -221,31 +247,31 @@ pub trait Policy: Send {
 
 /// Runs one episode of `policy` from `env.reset(seed)` and returns its return (sum of rewards).
 /// Allocates only the action buffer, once.
-pub fn episode_return(
-    env: &mut dyn Environment,
+pub fn episode_return<E: Environment + ?Sized>(
+    env: &mut E,
     policy: &mut dyn Policy,
     seed: u64,
 ) -> Result<f64, EnvError> {
     env.reset(seed);
-    run(env, policy, None)
+    run(env, policy, |_, _| {})
 }
 
 /// Runs one episode of `policy` from `env.reset(seed)` and records its [`Trace`].
 pub fn rollout(
-    env: &mut dyn Environment,
+    env: &mut dyn Recordable,
     policy: &mut dyn Policy,
     seed: u64,
 ) -> Result<Trace, EnvError> {
     env.reset(seed);
     let mut trace = Trace::begin(env);
-    run(env, policy, Some(&mut trace))?;
+    run(env, policy, |env, time_step| trace.record(env, time_step))?;
     Ok(trace)
 }
 
-fn run(
-    env: &mut dyn Environment,
+fn run<E: Environment + ?Sized>(
+    env: &mut E,
     policy: &mut dyn Policy,
-    mut trace: Option<&mut Trace>,
+    mut on_step: impl FnMut(&E, TimeStep),
 ) -> Result<f64, EnvError> {
     let dt = env.control_period();
     let mut action = vec![0.0; env.action_spec().dimension()];
@@ -254,9 +280,7 @@ fn run(
         policy.act(step, step as f64 * dt, env.observation(), &mut action);
         let time_step = env.step(&action)?;
         total += time_step.reward;
-        if let Some(trace) = trace.as_deref_mut() {
-            trace.record(env, time_step);
-        }
+        on_step(env, time_step);
         if time_step.is_last() {
             break;
         }
@@ -267,7 +291,7 @@ fn run(
 /// Replays a fixed action sequence from an explicit start state and records the [`Trace`].
 /// Stops early when the episode ends before the actions do.
 pub fn replay(
-    env: &mut dyn Environment,
+    env: &mut dyn Recordable,
     start_state: &serde_json::Value,
     actions: &[Vec<f64>],
 ) -> Result<Trace, EnvError> {

@@ -36,7 +36,8 @@ mod throughput;
 
 pub use cartpole::{CartPole, CartPoleConfig, Integrator};
 pub use env::{
-    ActionSpec, Environment, ObservationSpec, Policy, StepType, TimeStep, Trace, TraceStep,
+    ActionSpec, Environment, ObservationSpec, Policy, Recordable, StepType, TimeStep, Trace,
+    TraceStep,
 };
 pub use error::EnvError;
 pub use panda::{PandaConfig, PandaReach};
@@ -47,6 +48,6 @@ pub use representation::{
 };
 pub use task::{
     task, EnvironmentConfig, EvaluationMode, ParameterBound, ReferenceSolution, Rollout, Task,
-    TaskConfig, TASK_NAMES,
+    TaskConfig, TaskName, TASK_NAMES,
 };
 pub use throughput::{throughput, throughput_checked};

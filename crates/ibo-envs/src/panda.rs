@@ -19,7 +19,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::json;
 
 use crate::env::TimeStep;
-use crate::env::{check_action, json_array, ActionSpec, Environment, ObservationSpec};
+use crate::env::{check_action, json_array, ActionSpec, Environment, ObservationSpec, Recordable};
 use crate::error::EnvError;
 use ibo_core::Rng;
 
@@ -268,17 +268,6 @@ impl Environment for PandaReach {
         }
     }
 
-    fn state_names(&self) -> Vec<String> {
-        vec![
-            "x [m]".into(),
-            "y [m]".into(),
-            "vx [m/s]".into(),
-            "vy [m/s]".into(),
-            "ax [m/s^2]".into(),
-            "ay [m/s^2]".into(),
-        ]
-    }
-
     fn control_period(&self) -> f64 {
         1.0 / self.config.control_rate
     }
@@ -307,20 +296,6 @@ impl Environment for PandaReach {
             }
         }
         self.begin(start, [0.0, 0.0])
-    }
-
-    fn reset_to(&mut self, start_state: &serde_json::Value) -> Result<TimeStep, EnvError> {
-        let example = r#"{"position": [0.3, -0.3], "velocity": [0.0, 0.0]}"#;
-        let position = json_array::<2>("panda", start_state, "position", example)?;
-        let velocity = json_array::<2>("panda", start_state, "velocity", example)?;
-        Ok(self.begin(position, velocity))
-    }
-
-    fn start_state(&self) -> serde_json::Value {
-        json!({
-            "position": [self.start[0], self.start[1]],
-            "velocity": [self.start[2], self.start[3]],
-        })
     }
 
     fn step(&mut self, action: &[f64]) -> Result<TimeStep, EnvError> {
@@ -362,6 +337,33 @@ impl Environment for PandaReach {
 
     fn observation(&self) -> &[f64] {
         &self.observation
+    }
+}
+
+impl Recordable for PandaReach {
+    fn state_names(&self) -> Vec<String> {
+        vec![
+            "x [m]".into(),
+            "y [m]".into(),
+            "vx [m/s]".into(),
+            "vy [m/s]".into(),
+            "ax [m/s^2]".into(),
+            "ay [m/s^2]".into(),
+        ]
+    }
+
+    fn reset_to(&mut self, start_state: &serde_json::Value) -> Result<TimeStep, EnvError> {
+        let example = r#"{"position": [0.3, -0.3], "velocity": [0.0, 0.0]}"#;
+        let position = json_array::<2>("panda", start_state, "position", example)?;
+        let velocity = json_array::<2>("panda", start_state, "velocity", example)?;
+        Ok(self.begin(position, velocity))
+    }
+
+    fn start_state(&self) -> serde_json::Value {
+        json!({
+            "position": [self.start[0], self.start[1]],
+            "velocity": [self.start[2], self.start[3]],
+        })
     }
 
     fn state(&self) -> &[f64] {

@@ -16,7 +16,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::json;
 
 use crate::env::TimeStep;
-use crate::env::{check_action, json_array, ActionSpec, Environment, ObservationSpec};
+use crate::env::{check_action, json_array, ActionSpec, Environment, ObservationSpec, Recordable};
 use crate::error::EnvError;
 use ibo_core::Rng;
 
@@ -342,15 +342,6 @@ impl Environment for Reacher {
         }
     }
 
-    fn state_names(&self) -> Vec<String> {
-        vec![
-            "shoulder [rad]".into(),
-            "wrist [rad]".into(),
-            "shoulder_velocity [rad/s]".into(),
-            "wrist_velocity [rad/s]".into(),
-        ]
-    }
-
     fn control_period(&self) -> f64 {
         TIMESTEP
     }
@@ -374,22 +365,6 @@ impl Environment for Reacher {
                 self.begin([shoulder, wrist, 0.0, 0.0], target)
             }
         }
-    }
-
-    fn reset_to(&mut self, start_state: &serde_json::Value) -> Result<TimeStep, EnvError> {
-        let example = r#"{"qpos": [0.0, 0.5], "qvel": [0.0, 0.0], "target": [0.1, 0.05]}"#;
-        let qpos = json_array::<2>("reacher", start_state, "qpos", example)?;
-        let qvel = json_array::<2>("reacher", start_state, "qvel", example)?;
-        let target = json_array::<2>("reacher", start_state, "target", example)?;
-        Ok(self.begin([qpos[0], qpos[1], qvel[0], qvel[1]], target))
-    }
-
-    fn start_state(&self) -> serde_json::Value {
-        json!({
-            "qpos": [self.start[0], self.start[1]],
-            "qvel": [self.start[2], self.start[3]],
-            "target": self.target,
-        })
     }
 
     fn step(&mut self, action: &[f64]) -> Result<TimeStep, EnvError> {
@@ -420,6 +395,33 @@ impl Environment for Reacher {
 
     fn observation(&self) -> &[f64] {
         &self.observation
+    }
+}
+
+impl Recordable for Reacher {
+    fn state_names(&self) -> Vec<String> {
+        vec![
+            "shoulder [rad]".into(),
+            "wrist [rad]".into(),
+            "shoulder_velocity [rad/s]".into(),
+            "wrist_velocity [rad/s]".into(),
+        ]
+    }
+
+    fn reset_to(&mut self, start_state: &serde_json::Value) -> Result<TimeStep, EnvError> {
+        let example = r#"{"qpos": [0.0, 0.5], "qvel": [0.0, 0.0], "target": [0.1, 0.05]}"#;
+        let qpos = json_array::<2>("reacher", start_state, "qpos", example)?;
+        let qvel = json_array::<2>("reacher", start_state, "qvel", example)?;
+        let target = json_array::<2>("reacher", start_state, "target", example)?;
+        Ok(self.begin([qpos[0], qpos[1], qvel[0], qvel[1]], target))
+    }
+
+    fn start_state(&self) -> serde_json::Value {
+        json!({
+            "qpos": [self.start[0], self.start[1]],
+            "qvel": [self.start[2], self.start[3]],
+            "target": self.target,
+        })
     }
 
     fn state(&self) -> &[f64] {

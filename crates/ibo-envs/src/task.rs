@@ -7,12 +7,13 @@
 use serde::{Deserialize, Serialize};
 
 use crate::cartpole::{CartPole, CartPoleConfig};
-use crate::env::{self, Environment, Trace};
+use crate::env::{self, Recordable, Trace};
 use crate::error::EnvError;
 use crate::panda::{PandaConfig, PandaReach};
 use crate::reacher::{Reacher, ReacherConfig};
 use crate::representation::{Representation, RepresentationConfig};
-use ibo_core::Rng;
+use ibo_core::objective::{EvalContext, Objective, ObjectiveError};
+use ibo_core::{Parameter, Rng, Space};
 
 /// Serializable choice of environment.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -28,7 +29,7 @@ pub enum EnvironmentConfig {
 
 impl EnvironmentConfig {
     /// A fresh environment (validated).
-    pub fn build(&self) -> Result<Box<dyn Environment>, EnvError> {
+    pub fn build(&self) -> Result<Box<dyn Recordable>, EnvError> {
         Ok(match self {
             Self::Cartpole(c) => Box::new(CartPole::new(c.clone())?),
             Self::Reacher(c) => Box::new(Reacher::new(c.clone())?),
@@ -109,10 +110,12 @@ pub struct Rollout {
     pub trace: Trace,
 }
 
-/// A validated task. Build with [`task`] or [`Task::new`].
+/// A validated task. Build with [`task`] or [`Task::new`]. As an [`Objective`], it returns
+/// J(theta) for the episode's seed.
 pub struct Task {
     config: TaskConfig,
     representation: Box<dyn Representation>,
+    space: Space,
 }
 
 impl std::fmt::Debug for Task {
@@ -130,22 +133,62 @@ impl Clone for Task {
 /// Names of the shipped tasks.
 pub const TASK_NAMES: [&str; 3] = ["cartpole", "reacher", "panda"];
 
+/// A shipped task.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TaskName {
+    /// Gymnasium CartPole-v1 with a Gaussian state basis.
+    Cartpole,
+    /// DeepMind Control's reacher-hard with the paper's reward and a Gaussian time basis.
+    Reacher,
+    /// The planar Panda reach with an exclusion zone.
+    Panda,
+}
+
+impl TaskName {
+    /// Every shipped task, in [`TASK_NAMES`]' order.
+    pub const ALL: [TaskName; 3] = [TaskName::Cartpole, TaskName::Reacher, TaskName::Panda];
+
+    /// Lower-case name, as in [`TASK_NAMES`].
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Cartpole => "cartpole",
+            Self::Reacher => "reacher",
+            Self::Panda => "panda",
+        }
+    }
+
+    /// The shipped task with its defaults.
+    pub fn task(self) -> Task {
+        let json = match self {
+            Self::Cartpole => include_str!("../tasks/cartpole.json"),
+            Self::Reacher => include_str!("../tasks/reacher.json"),
+            Self::Panda => include_str!("../tasks/panda.json"),
+        };
+        let config: TaskConfig = serde_json::from_str(json).expect("a shipped task parses");
+        Task::new(config).expect("a shipped task is valid (tested)")
+    }
+}
+
+impl std::fmt::Display for TaskName {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for TaskName {
+    type Err = EnvError;
+    fn from_str(name: &str) -> Result<Self, EnvError> {
+        Self::ALL.into_iter().find(|t| t.name() == name).ok_or_else(|| EnvError::UnknownTask {
+            name: name.to_string(),
+            known: TASK_NAMES.join(", "),
+        })
+    }
+}
+
 /// The shipped task `name` ("cartpole", "reacher", "panda") with its defaults.
 pub fn task(name: &str) -> Result<Task, EnvError> {
-    let json = match name {
-        "cartpole" => include_str!("../tasks/cartpole.json"),
-        "reacher" => include_str!("../tasks/reacher.json"),
-        "panda" => include_str!("../tasks/panda.json"),
-        _ => {
-            return Err(EnvError::UnknownTask {
-                name: name.to_string(),
-                known: TASK_NAMES.join(", "),
-            })
-        }
-    };
-    let config: TaskConfig = serde_json::from_str(json)
-        .map_err(|e| EnvError::InvalidConfig(format!("tasks/{name}.json: {e}")))?;
-    Task::new(config)
+    Ok(name.parse::<TaskName>()?.task())
 }
 
 impl Task {
@@ -179,7 +222,23 @@ impl Task {
         {
             return bad(format!("reference.parameters must hold {n} values inside the bounds"));
         }
-        Ok(Self { config, representation })
+        let parameters = config
+            .bounds
+            .iter()
+            .map(|b| Parameter::new(b.name.clone(), b.lower, b.upper))
+            .collect();
+        let space = Space::new(parameters).map_err(|e| {
+            EnvError::InvalidConfig(format!(
+                "task `{}`: the bounds do not form a search space: {e}",
+                config.name
+            ))
+        })?;
+        Ok(Self { config, representation, space })
+    }
+
+    /// The search space: one parameter per bound, named as in the config.
+    pub fn space(&self) -> &Space {
+        &self.space
     }
 
     /// Task name.
@@ -208,7 +267,7 @@ impl Task {
     }
 
     /// A fresh environment of this task.
-    pub fn environment(&self) -> Result<Box<dyn Environment>, EnvError> {
+    pub fn environment(&self) -> Result<Box<dyn Recordable>, EnvError> {
         self.config.environment.build()
     }
 
@@ -295,5 +354,16 @@ impl Task {
             });
         }
         Ok(())
+    }
+}
+
+/// J(theta) for the episode's seed ([`Task::episode_return`]); an error concerns the point.
+impl Objective for Task {
+    fn evaluate(&mut self, x: &[f64], context: &EvalContext) -> Result<f64, ObjectiveError> {
+        self.episode_return(x, context.seed).map_err(ObjectiveError::point)
+    }
+
+    fn describe(&self) -> String {
+        format!("task `{}`", self.name())
     }
 }

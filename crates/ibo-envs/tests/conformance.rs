@@ -5,11 +5,11 @@
 use ibo_envs::conformance::check;
 use ibo_envs::{
     CartPole, CartPoleConfig, Environment, Integrator, PandaConfig, PandaReach, Reacher,
-    ReacherConfig, ReacherStart, TASK_NAMES,
+    ReacherConfig, ReacherStart, Recordable, TASK_NAMES,
 };
 
-fn environments() -> Vec<(String, Box<dyn Environment>)> {
-    let mut out: Vec<(String, Box<dyn Environment>)> = vec![];
+fn environments() -> Vec<(String, Box<dyn Recordable>)> {
+    let mut out: Vec<(String, Box<dyn Recordable>)> = vec![];
     for integrator in [Integrator::Euler, Integrator::SemiImplicitEuler] {
         let config = CartPoleConfig { integrator, ..CartPoleConfig::default() };
         out.push((format!("cartpole {integrator:?}"), Box::new(CartPole::new(config).unwrap())));

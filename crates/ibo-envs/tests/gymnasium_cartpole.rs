@@ -4,7 +4,7 @@
 //! numpy 2.4.6 by `tools/reference/envs/cartpole_fixture.py` (both integrators; cases that
 //! terminate and one that runs to the 500-step limit).
 
-use ibo_envs::{CartPole, CartPoleConfig, Environment, Integrator, StepType};
+use ibo_envs::{CartPole, CartPoleConfig, Environment, Integrator, Recordable, StepType};
 use serde_json::{json, Value};
 
 fn fixture() -> Value {

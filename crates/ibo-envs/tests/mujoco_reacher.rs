@@ -5,7 +5,7 @@
 //! `tools/reference/envs/reacher_fixture.py`: explicit qpos/qvel/target, action sequences that
 //! hold the wrist on its limit and that leave the control range.
 
-use ibo_envs::{Environment, Reacher, ReacherConfig};
+use ibo_envs::{Environment, Reacher, ReacherConfig, Recordable};
 use serde_json::{json, Value};
 
 fn floats(v: &Value) -> Vec<f64> {

@@ -39,6 +39,7 @@
 
 use crate::condition::{Baseline, Condition, MetricName};
 use crate::error::{Error, Result};
+use crate::problem::Problem;
 use ibo_interactive::{MetricConfig, Mode};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -183,6 +184,8 @@ pub struct Experiment {
     pub conditions: Vec<Condition>,
     /// The simulated DM.
     pub decision_maker: DecisionMakerSettings,
+    /// What the runs optimize.
+    pub problem: Problem,
 }
 
 /// Allowed environments (the shipped tasks).
@@ -432,7 +435,91 @@ impl Experiment {
         }
         let decision_maker =
             DecisionMakerSettings { dims: dm.dims as usize, step: dm.step, noise_sd: dm.noise_sd };
-        Ok(Self { raw, episodes, runs, initial_points, candidates, conditions, decision_maker })
+        let problem = Problem::Task(task.name().parse().expect("a shipped task's name"));
+        Ok(Self {
+            raw,
+            episodes,
+            runs,
+            initial_points,
+            candidates,
+            conditions,
+            decision_maker,
+            problem,
+        })
+    }
+
+    /// The comparison of `ibo compare` on a benchmark function: baseline EI, every IBO mode
+    /// under every metric at the metrics' and the simulated DM's defaults, and the library's
+    /// default optimizer. Not stored, so it has no config file; `raw()` describes it.
+    pub fn benchmark(
+        problem: Problem,
+        seed: u64,
+        episodes: usize,
+        runs: usize,
+        initial_points: usize,
+        candidates: usize,
+    ) -> Self {
+        use ibo_interactive::decision_maker::{DEFAULT_DIMS, DEFAULT_NOISE_SD, DEFAULT_STEP};
+        let metrics = [
+            (MetricName::Random, MetricConfig::random()),
+            (MetricName::Regular, MetricConfig::regular()),
+            (MetricName::Improvement, MetricConfig::improvement()),
+        ];
+        let mut conditions = vec![Condition::Baseline(Baseline::Ei)];
+        for mode in [Mode::Preference, Mode::Shaping, Mode::Mixture] {
+            for (metric, settings) in &metrics {
+                conditions.push(Condition::Interactive {
+                    mode,
+                    metric: *metric,
+                    settings: settings.clone(),
+                });
+            }
+        }
+        conditions.push(Condition::Strong);
+        let decision_maker = DecisionMakerSettings {
+            dims: DEFAULT_DIMS,
+            step: DEFAULT_STEP,
+            noise_sd: DEFAULT_NOISE_SD,
+        };
+        let raw = RawConfig {
+            name: format!("compare {}", problem.label()),
+            seed,
+            episodes: episodes as i64,
+            runs: runs as i64,
+            task: RawTask { environment: problem.label(), representation: "function".into() },
+            optimizer: RawOptimizer {
+                initial_points: initial_points as i64,
+                candidates: candidates as i64,
+            },
+            baselines: RawBaselines {
+                acquisitions: vec!["ei".into()],
+                pi_kappa: 0.0,
+                ucb_lambda: 0.0,
+                strong: true,
+            },
+            interaction: RawInteraction {
+                modes: vec!["preference".into(), "shaping".into(), "mixture".into()],
+                metrics: metrics.iter().map(|(m, _)| m.name().to_string()).collect(),
+                random: None,
+                regular: None,
+                improvement: None,
+            },
+            decision_maker: RawDecisionMaker {
+                dims: DEFAULT_DIMS as i64,
+                step: DEFAULT_STEP,
+                noise_sd: DEFAULT_NOISE_SD,
+            },
+        };
+        Self {
+            raw,
+            episodes,
+            runs,
+            initial_points,
+            candidates,
+            conditions,
+            decision_maker,
+            problem,
+        }
     }
 
     /// The config as written.
@@ -460,9 +547,20 @@ impl Experiment {
         &self.raw.task.representation
     }
 
-    /// A fresh copy of the task (each worker thread builds its own).
+    /// What the runs optimize.
+    pub fn problem(&self) -> &Problem {
+        &self.problem
+    }
+
+    /// A fresh copy of the task.
+    ///
+    /// # Panics
+    /// For a benchmark experiment ([`Experiment::benchmark`]), which has no task.
     pub fn task(&self) -> ibo_envs::Task {
-        ibo_envs::task(self.environment()).expect("the environment was validated")
+        match &self.problem {
+            Problem::Task(task) => task.task(),
+            Problem::Function { .. } => panic!("a benchmark experiment has no task"),
+        }
     }
 
     /// PI's kappa.

@@ -79,14 +79,15 @@ pub enum Error {
         source: std::io::Error,
     },
     /// One run failed (an optimizer or environment error).
-    #[error("condition {condition}, run {run}: {message}")]
+    #[error("condition {condition}, run {run}")]
     Run {
         /// The condition's name.
         condition: String,
         /// The 0-based run index.
         run: usize,
         /// What failed.
-        message: String,
+        #[source]
+        source: Box<ibo_interactive::RunError>,
     },
     /// A figure could not be rendered.
     #[error("rendering {figure}: {message}")]

@@ -29,6 +29,7 @@ pub mod condition;
 pub mod config;
 pub mod error;
 pub mod plot;
+pub mod problem;
 pub mod progress;
 pub mod report;
 pub mod runner;

@@ -12,20 +12,25 @@
 //!
 //! # Driving the optimizers
 //!
-//! The paper's conditions run through [`InteractiveOptimizer::run_episode`] (Algorithm 1;
-//! the baselines in [`Mode::Baseline`], which never consults the metric): EI, PI or UCB
-//! maximized over candidates drawn from the PEI proposal, no polishing and no local
-//! candidates. The strong baseline drives [`Optimizer::ask`]/[`Optimizer::tell`] with the
-//! library's defaults (log-EI over quasi-random plus local candidates, polished by L-BFGS).
+//! Every condition runs through the one run loop ([`ibo_interactive::run()`]) with the
+//! problem's objective and an observer that forwards each episode to the store. The paper's
+//! conditions (the baselines in [`Mode::Baseline`], which never consults the metric) take EI,
+//! PI or UCB maximized over candidates drawn from the PEI proposal, no polishing and no local
+//! candidates. The strong baseline is the same loop with the optimizer's own candidates
+//! ([`SessionConfig::library_default`]: log-EI over quasi-random plus local candidates,
+//! polished by L-BFGS).
 
 use crate::condition::{Baseline, Condition};
 use crate::config::Experiment;
 use crate::error::{Error, Result};
 use crate::progress::Progress;
 use crate::store::{EpisodeRecord, Store};
-use ibo_core::{Acquisition, Optimizer, OptimizerConfig, Parameter, Rng, Space};
+use ibo_core::{Acquisition, Objective, OptimizerConfig, Rng, Space};
+use ibo_interactive::decision_maker::NoDecisionMaker;
+use ibo_interactive::run::{Flow, Observer, ObserverError};
 use ibo_interactive::{
-    InteractiveOptimizer, MetricConfig, Mode, SessionConfig, SimulatedDecisionMaker,
+    DecisionMaker, Episode, InteractiveOptimizer, MetricConfig, Mode, SessionConfig,
+    SimulatedDecisionMaker,
 };
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -34,18 +39,15 @@ use std::time::{Duration, Instant};
 
 /// Stream index of the simulated DM's hand noise.
 pub const DM_STREAM: u64 = 0x444d; // "DM"
-/// Tag mixed into the run seed for the environment's per-episode seeds.
-pub const EVALUATION_TAG: u64 = 0x4556_414c; // "EVAL"
 
 /// The seed of run `run` (0-based) under the master seed.
 pub fn run_seed(master: u64, run: usize) -> u64 {
     Rng::stream(master, run as u64).next_u64()
 }
 
-/// The environment seed of episode `episode` (0-based) in the run with `run_seed`.
-pub fn evaluation_seed(run_seed: u64, episode: usize) -> u64 {
-    Rng::stream(run_seed ^ EVALUATION_TAG, episode as u64).next_u64()
-}
+/// The environment seed of episode `episode` (0-based) in the run with `run_seed`
+/// ([`ibo_core::evaluation_seed`], which the run loop passes to the objective).
+pub use ibo_core::evaluation_seed;
 
 /// How to run an experiment.
 #[derive(Debug, Clone)]
@@ -94,9 +96,28 @@ pub struct Outcome {
     pub wall_seconds: f64,
 }
 
-enum Message {
+/// What the worker threads report to [`execute`]'s sink.
+#[derive(Debug)]
+pub enum Event {
+    /// An episode finished.
     Episode(EpisodeRecord),
-    Finished { condition: String, run: usize, seed: u64, seconds: f64 },
+    /// A run finished: its condition, index, seed and wall time.
+    Finished {
+        /// The condition.
+        condition: Condition,
+        /// The 0-based run index.
+        run: usize,
+        /// The run's seed ([`run_seed`]).
+        seed: u64,
+        /// Wall time of the run, seconds.
+        seconds: f64,
+    },
+    /// No event for 200 ms (a chance to redraw progress).
+    Tick,
+}
+
+enum Message {
+    Event(Event),
     Failed(Error),
 }
 
@@ -122,8 +143,8 @@ pub fn run(experiment: &Experiment, dir: &Path, options: &RunOptions) -> Result<
         store.set_meta("config_json", &fingerprint)?;
         store.set_meta("config_toml", &options.config_text)?;
         store.set_meta("config_file", &options.config_file)?;
-        let task = experiment.task();
-        let names: Vec<String> = task.parameter_bounds().into_iter().map(|(n, _, _)| n).collect();
+        let space = experiment.problem().space();
+        let names: Vec<String> = space.parameters().iter().map(|p| p.name.clone()).collect();
         store.set_meta("parameter_names", &serde_json::to_string(&names).expect("strings"))?;
     }
     let rows_discarded = store.discard_unfinished()?;
@@ -144,19 +165,58 @@ pub fn run(experiment: &Experiment, dir: &Path, options: &RunOptions) -> Result<
     store.set_meta("jobs", &workers.to_string())?;
     let mut progress =
         Progress::new(total_runs, runs_skipped, jobs.len() * experiment.episodes, options.progress);
+    let mut runs_finished = 0;
+    let mut written = 0;
+    let result = execute(experiment, &jobs, workers, &mut |event| {
+        match event {
+            Event::Episode(record) => {
+                store.insert_episode(&record)?;
+                written += 1;
+                progress.episode_done();
+                if options.stop_after_episodes.is_some_and(|n| written >= n) {
+                    return Ok(Flow::Break(()));
+                }
+            }
+            Event::Finished { condition, run, seed, seconds } => {
+                store.finish_run(&condition, run, seed, seconds)?;
+                runs_finished += 1;
+                progress.run_done();
+            }
+            Event::Tick => {}
+        }
+        progress.draw(false);
+        Ok(Flow::Continue(()))
+    });
+    progress.draw(true);
+    progress.finish();
+    let wall_seconds = start.elapsed().as_secs_f64();
+    let before: f64 = store.meta("wall_seconds")?.and_then(|s| s.parse().ok()).unwrap_or(0.0);
+    store.set_meta("wall_seconds", &format!("{:.3}", before + wall_seconds))?;
+    result?;
+    let complete = runs_skipped + runs_finished == total_runs;
+    Ok(Outcome { complete, runs_finished, runs_skipped, rows_discarded, wall_seconds })
+}
+
+/// Runs `jobs` (condition, run) on `workers` threads and hands every event to `sink` on the
+/// calling thread, in the order they arrive. `sink` returning `Flow::Break` stops the workers
+/// as an interruption would (runs under way are not finished; nothing more reaches `sink`);
+/// an error from `sink` or from a run stops them and is returned.
+pub fn execute(
+    experiment: &Experiment,
+    jobs: &[(Condition, usize)],
+    workers: usize,
+    sink: &mut dyn FnMut(Event) -> Result<Flow>,
+) -> Result<()> {
     let stop = AtomicBool::new(false);
     let next = AtomicUsize::new(0);
     let (sender, receiver) = mpsc::channel::<Message>();
-    let mut runs_finished = 0;
-    let mut written = 0;
     let mut failure = None;
-    let mut interrupted = false;
     std::thread::scope(|scope| -> Result<()> {
-        for _ in 0..workers {
+        for _ in 0..workers.max(1).min(jobs.len().max(1)) {
             let sender = sender.clone();
-            let (jobs, stop, next) = (&jobs, &stop, &next);
+            let (stop, next) = (&stop, &next);
             scope.spawn(move || {
-                let task = experiment.task();
+                let mut objective = experiment.problem().objective();
                 loop {
                     if stop.load(Ordering::Relaxed) {
                         break;
@@ -166,15 +226,14 @@ pub fn run(experiment: &Experiment, dir: &Path, options: &RunOptions) -> Result<
                     let started = Instant::now();
                     let mut send = |record: EpisodeRecord| -> bool {
                         !stop.load(Ordering::Relaxed)
-                            && sender.send(Message::Episode(record)).is_ok()
+                            && sender.send(Message::Event(Event::Episode(record))).is_ok()
                     };
-                    match run_one(experiment, &task, condition, *run, &mut send) {
+                    match run_one(experiment, objective.as_mut(), condition, *run, &mut send) {
                         Ok(Some(seed)) => {
                             let seconds = started.elapsed().as_secs_f64();
-                            let name = condition.name();
-                            let message =
-                                Message::Finished { condition: name, run: *run, seed, seconds };
-                            if sender.send(message).is_err() {
+                            let condition = condition.clone();
+                            let event = Event::Finished { condition, run: *run, seed, seconds };
+                            if sender.send(Message::Event(event)).is_err() {
                                 break;
                             }
                         }
@@ -188,64 +247,39 @@ pub fn run(experiment: &Experiment, dir: &Path, options: &RunOptions) -> Result<
             });
         }
         drop(sender);
+        let mut done = false;
         loop {
-            match receiver.recv_timeout(Duration::from_millis(200)) {
-                Ok(Message::Episode(record)) => {
-                    if interrupted || failure.is_some() {
-                        continue;
-                    }
-                    store.insert_episode(&record)?;
-                    written += 1;
-                    progress.episode_done();
-                    if options.stop_after_episodes.is_some_and(|n| written >= n) {
-                        interrupted = true;
-                        stop.store(true, Ordering::Relaxed);
-                    }
-                }
-                Ok(Message::Finished { condition, run, seed, seconds }) => {
-                    if interrupted || failure.is_some() {
-                        continue;
-                    }
-                    store.finish_run(&condition, run, seed, seconds)?;
-                    runs_finished += 1;
-                    progress.run_done();
-                }
+            let event = match receiver.recv_timeout(Duration::from_millis(200)) {
+                Ok(Message::Event(event)) => event,
                 Ok(Message::Failed(e)) => {
                     stop.store(true, Ordering::Relaxed);
                     failure.get_or_insert(e);
+                    continue;
                 }
-                Err(mpsc::RecvTimeoutError::Timeout) => {}
+                Err(mpsc::RecvTimeoutError::Timeout) => Event::Tick,
                 Err(mpsc::RecvTimeoutError::Disconnected) => break,
+            };
+            if done || failure.is_some() {
+                continue;
             }
-            progress.draw(false);
+            match sink(event) {
+                Ok(Flow::Continue(())) => {}
+                Ok(Flow::Break(())) => {
+                    done = true;
+                    stop.store(true, Ordering::Relaxed);
+                }
+                Err(e) => {
+                    stop.store(true, Ordering::Relaxed);
+                    failure.get_or_insert(e);
+                }
+            }
         }
         Ok(())
-    })
-    .inspect_err(|_| stop.store(true, Ordering::Relaxed))?;
-    progress.draw(true);
-    progress.finish();
-    let wall_seconds = start.elapsed().as_secs_f64();
-    let before: f64 = store.meta("wall_seconds")?.and_then(|s| s.parse().ok()).unwrap_or(0.0);
-    store.set_meta("wall_seconds", &format!("{:.3}", before + wall_seconds))?;
-    if let Some(e) = failure {
-        return Err(e);
+    })?;
+    match failure {
+        Some(e) => Err(e),
+        None => Ok(()),
     }
-    let complete = runs_skipped + runs_finished == total_runs;
-    Ok(Outcome { complete, runs_finished, runs_skipped, rows_discarded, wall_seconds })
-}
-
-/// The task's search space with its parameter names.
-pub fn task_space(task: &ibo_envs::Task) -> Result<Space> {
-    let parameters = task
-        .parameter_bounds()
-        .into_iter()
-        .map(|(name, lower, upper)| Parameter::new(name, lower, upper))
-        .collect();
-    Space::new(parameters).map_err(|e| Error::Run {
-        condition: "-".into(),
-        run: 0,
-        message: format!("the task's bounds do not form a search space: {e}"),
-    })
 }
 
 /// The optimizer settings of a paper condition (or the strong baseline's) for one run.
@@ -256,6 +290,7 @@ pub fn optimizer_config(
     seed: u64,
 ) -> OptimizerConfig {
     let mut config = OptimizerConfig::new(space.clone());
+    config.direction = experiment.problem().direction();
     config.initial_points = experiment.initial_points;
     config.candidates = experiment.candidates;
     config.seed = seed;
@@ -272,92 +307,98 @@ pub fn optimizer_config(
     config
 }
 
-/// One run of one condition. `send` receives each finished episode and returns whether to go
-/// on. Returns the run's seed, or `None` if `send` asked to stop.
+/// The session configuration of `condition` for the run seeded with `seed`.
+pub fn session_config(
+    experiment: &Experiment,
+    space: &Space,
+    condition: &Condition,
+    seed: u64,
+) -> SessionConfig {
+    let optimizer = optimizer_config(experiment, space, condition, seed);
+    match condition {
+        Condition::Strong => SessionConfig::library_default(optimizer),
+        Condition::Interactive { mode, settings, .. } => {
+            SessionConfig::new(optimizer, *mode, settings.clone())
+        }
+        Condition::Baseline(_) => {
+            SessionConfig::new(optimizer, Mode::Baseline, MetricConfig::regular())
+        }
+    }
+}
+
+/// Forwards each finished episode of one run as an [`EpisodeRecord`].
+struct Forward<'a> {
+    condition: &'a Condition,
+    run: usize,
+    started: Instant,
+    send: &'a mut dyn FnMut(EpisodeRecord) -> bool,
+}
+
+impl Observer for Forward<'_> {
+    fn starting(&mut self, _: &InteractiveOptimizer) -> std::result::Result<Flow, ObserverError> {
+        self.started = Instant::now();
+        Ok(Flow::Continue(()))
+    }
+
+    fn episode(
+        &mut self,
+        _: &InteractiveOptimizer,
+        episode: &Episode,
+    ) -> std::result::Result<Flow, ObserverError> {
+        let record = EpisodeRecord {
+            condition: self.condition.clone(),
+            run: self.run,
+            episode: episode.episode,
+            source: episode.source,
+            parameters: episode.x.clone(),
+            episode_return: episode.y,
+            best_so_far: episode.best_y,
+            seconds: self.started.elapsed().as_secs_f64(),
+        };
+        Ok(if (self.send)(record) { Flow::Continue(()) } else { Flow::Break(()) })
+    }
+}
+
+/// One run of one condition on `objective`. `send` receives each finished episode and returns
+/// whether to go on. Returns the run's seed, or `None` if `send` asked to stop.
 pub fn run_one(
     experiment: &Experiment,
-    task: &ibo_envs::Task,
+    objective: &mut dyn Objective,
     condition: &Condition,
     run: usize,
     send: &mut dyn FnMut(EpisodeRecord) -> bool,
 ) -> Result<Option<u64>> {
-    let name = condition.name();
-    let fail = |message: String| Error::Run { condition: name.clone(), run, message };
-    let space = task_space(task)?;
-    let seed = run_seed(experiment.seed(), run);
-    let mut best = f64::NEG_INFINITY;
-    if *condition == Condition::Strong {
-        let config = optimizer_config(experiment, &space, condition, seed);
-        let mut optimizer = Optimizer::new(config).map_err(|e| fail(e.to_string()))?;
-        for episode in 0..experiment.episodes {
-            let started = Instant::now();
-            let source = if optimizer.in_initial_design() { "init" } else { "bo" };
-            let x = optimizer.ask().map_err(|e| fail(e.to_string()))?;
-            let y = task
-                .episode_return(&x, evaluation_seed(seed, episode))
-                .map_err(|e| fail(e.to_string()))?;
-            optimizer.tell(&x, y).map_err(|e| fail(e.to_string()))?;
-            best = best.max(y);
-            let record = EpisodeRecord {
-                condition: name.clone(),
-                run,
-                episode,
-                source: source.into(),
-                parameters: x,
-                episode_return: y,
-                best_so_far: best,
-                seconds: started.elapsed().as_secs_f64(),
-            };
-            if !send(record) {
-                return Ok(None);
-            }
-        }
-        return Ok(Some(seed));
-    }
-    let (mode, metric) = match condition {
-        Condition::Interactive { mode, settings, .. } => (*mode, settings.clone()),
-        _ => (Mode::Baseline, MetricConfig::regular()),
+    let fail = |source: ibo_interactive::RunError| Error::Run {
+        condition: condition.name(),
+        run,
+        source: Box::new(source),
     };
-    let config =
-        SessionConfig::new(optimizer_config(experiment, &space, condition, seed), mode, metric);
-    let mut session = InteractiveOptimizer::new(config).map_err(|e| fail(e.to_string()))?;
-    let dm_settings = experiment.decision_maker;
-    let mut dm = SimulatedDecisionMaker::builder(task.x_ref().to_vec())
-        .dims(dm_settings.dims)
-        .step(dm_settings.step)
-        .noise_sd(dm_settings.noise_sd)
-        .seed(Rng::stream(seed, DM_STREAM).next_u64())
-        .build(&space)
-        .map_err(|e| fail(format!("the simulated decision maker: {e}")))?;
-    for episode in 0..experiment.episodes {
-        let started = Instant::now();
-        let mut env_error = None;
-        let evaluate = |x: &[f64]| match task.episode_return(x, evaluation_seed(seed, episode)) {
-            Ok(y) => y,
-            Err(e) => {
-                env_error = Some(e.to_string());
-                f64::NAN // makes tell() fail; the environment's error is reported instead
-            }
-        };
-        let result = session.run_episode(evaluate, &mut dm);
-        if let Some(e) = env_error {
-            return Err(fail(e));
-        }
-        let done = result.map_err(|e| fail(e.to_string()))?;
-        best = best.max(done.y);
-        let record = EpisodeRecord {
-            condition: name.clone(),
-            run,
-            episode,
-            source: done.source.name().into(),
-            parameters: done.x,
-            episode_return: done.y,
-            best_so_far: best,
-            seconds: started.elapsed().as_secs_f64(),
-        };
-        if !send(record) {
-            return Ok(None);
-        }
-    }
-    Ok(Some(seed))
+    let problem = experiment.problem();
+    let space = problem.space();
+    let seed = run_seed(experiment.seed(), run);
+    let config = session_config(experiment, &space, condition, seed);
+    let mut session = InteractiveOptimizer::new(config).map_err(|e| fail(e.into()))?;
+    let mut dm: Box<dyn DecisionMaker> = if condition.mode().is_some() {
+        let settings = experiment.decision_maker;
+        let dm = SimulatedDecisionMaker::builder(problem.x_ref())
+            .dims(settings.dims)
+            .step(settings.step)
+            .noise_sd(settings.noise_sd)
+            .seed(Rng::stream(seed, DM_STREAM).next_u64())
+            .build(&space)
+            .map_err(|e| fail(e.into()))?;
+        Box::new(dm)
+    } else {
+        Box::new(NoDecisionMaker)
+    };
+    let mut forward = Forward { condition, run, started: Instant::now(), send };
+    let summary = ibo_interactive::run(
+        &mut session,
+        objective,
+        dm.as_mut(),
+        experiment.episodes,
+        &mut [&mut forward],
+    )
+    .map_err(fail)?;
+    Ok(if summary.stopped { None } else { Some(seed) })
 }

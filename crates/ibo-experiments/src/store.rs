@@ -14,7 +14,10 @@
 //!   them before a resumed experiment runs that run again from its start (the numbers are the
 //!   same: runs are deterministic).
 
+use crate::condition::Condition;
+use crate::config::{Experiment, RawConfig};
 use crate::error::{io, Error, Result};
+use ibo_interactive::Source;
 use rusqlite::{params, Connection, OptionalExtension};
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
@@ -25,14 +28,14 @@ pub const DATABASE: &str = "results.sqlite";
 /// One finished episode.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EpisodeRecord {
-    /// The condition's name.
-    pub condition: String,
+    /// The condition (stored by its name, [`Condition::name`]).
+    pub condition: Condition,
     /// 0-based run index.
     pub run: usize,
     /// 0-based episode index.
     pub episode: usize,
-    /// `init`, `bo` or `dm`.
-    pub source: String,
+    /// Where the point came from (stored as `init`, `bo` or `dm`).
+    pub source: Source,
     /// The evaluated parameters (user units).
     pub parameters: Vec<f64>,
     /// J(theta).
@@ -150,10 +153,10 @@ impl Store {
             )
             .and_then(|mut s| {
                 s.execute(params![
-                    e.condition,
+                    e.condition.name(),
                     e.run as i64,
                     e.episode as i64,
-                    e.source,
+                    e.source.name(),
                     parameters,
                     e.episode_return,
                     e.best_so_far,
@@ -165,11 +168,17 @@ impl Store {
     }
 
     /// Marks a run finished.
-    pub fn finish_run(&self, condition: &str, run: usize, seed: u64, seconds: f64) -> Result<()> {
+    pub fn finish_run(
+        &self,
+        condition: &Condition,
+        run: usize,
+        seed: u64,
+        seconds: f64,
+    ) -> Result<()> {
         self.connection
             .execute(
                 "INSERT INTO runs (condition, run, seed, seconds) VALUES (?1, ?2, ?3, ?4)",
-                params![condition, run as i64, format!("{seed:#018x}"), seconds],
+                params![condition.name(), run as i64, format!("{seed:#018x}"), seconds],
             )
             .map(|_| ())
             .map_err(|e| self.wrap(e))
@@ -196,8 +205,30 @@ impl Store {
             .map_err(|e| self.wrap(e))
     }
 
-    /// Every episode of finished runs, ordered by condition, run, episode.
+    /// The experiment whose results these are, from the stored config.
+    pub fn experiment(&self) -> Result<Experiment> {
+        let dir = self.file.parent().unwrap_or(Path::new(".")).to_path_buf();
+        let json = self.meta("config_json")?.ok_or_else(|| Error::NoResults {
+            dir: dir.clone(),
+            reason: "the database has no config".into(),
+        })?;
+        let raw: RawConfig = serde_json::from_str(&json).map_err(|e| Error::NoResults {
+            dir: dir.clone(),
+            reason: format!(
+                "the stored config does not parse ({e}); was it made by another version?"
+            ),
+        })?;
+        Experiment::from_raw(raw, &self.file.display().to_string())
+    }
+
+    /// Every episode of finished runs, ordered by condition, run, episode. A row whose
+    /// condition is not one of the stored config's, or whose source is unknown, is an error.
     pub fn episodes(&self) -> Result<Vec<EpisodeRecord>> {
+        let conditions = self.experiment()?.conditions;
+        let corrupt = |what: String| Error::NoResults {
+            dir: self.file.parent().unwrap_or(Path::new(".")).to_path_buf(),
+            reason: format!("{what}; the results database is damaged or from another version"),
+        };
         let mut statement = self
             .connection
             .prepare(
@@ -210,19 +241,42 @@ impl Store {
         let rows = statement
             .query_map([], |r| {
                 let parameters: String = r.get(4)?;
-                Ok(EpisodeRecord {
-                    condition: r.get(0)?,
-                    run: r.get::<_, i64>(1)? as usize,
-                    episode: r.get::<_, i64>(2)? as usize,
-                    source: r.get(3)?,
-                    parameters: serde_json::from_str(&parameters).unwrap_or_default(),
-                    episode_return: r.get(5)?,
-                    best_so_far: r.get(6)?,
-                    seconds: r.get(7)?,
-                })
+                Ok((
+                    r.get::<_, String>(0)?,
+                    r.get::<_, i64>(1)? as usize,
+                    r.get::<_, i64>(2)? as usize,
+                    r.get::<_, String>(3)?,
+                    serde_json::from_str(&parameters).unwrap_or_default(),
+                    r.get(5)?,
+                    r.get(6)?,
+                    r.get(7)?,
+                ))
             })
             .map_err(|e| self.wrap(e))?;
-        rows.collect::<std::result::Result<_, _>>().map_err(|e| self.wrap(e))
+        let mut records = Vec::new();
+        for row in rows {
+            let (name, run, episode, source, parameters, episode_return, best_so_far, seconds) =
+                row.map_err(|e| self.wrap(e))?;
+            let condition = conditions
+                .iter()
+                .find(|c| c.name() == name)
+                .cloned()
+                .ok_or_else(|| corrupt(format!("condition `{name}` is not in the config")))?;
+            let source = source
+                .parse::<Source>()
+                .map_err(|_| corrupt(format!("episode source `{source}` is unknown")))?;
+            records.push(EpisodeRecord {
+                condition,
+                run,
+                episode,
+                source,
+                parameters,
+                episode_return,
+                best_so_far,
+                seconds,
+            });
+        }
+        Ok(records)
     }
 
     /// Number of episode rows (finished or not).
@@ -245,10 +299,10 @@ impl Store {
         for e in self.episodes()? {
             out.push_str(&format!(
                 "{},{},{},{},{},{},{:.6}",
-                csv_field(&e.condition),
+                csv_field(&e.condition.name()),
                 e.run,
                 e.episode,
-                e.source,
+                e.source.name(),
                 e.episode_return,
                 e.best_so_far,
                 e.seconds

@@ -69,8 +69,8 @@ fn tiny_experiment_end_to_end() {
     // Sources: 4 design episodes, then BO, with the DM at episodes 4 and 8 (every 4).
     let shaping: Vec<&str> = rows
         .iter()
-        .filter(|r| r.condition == "shaping-regular" && r.run == 0)
-        .map(|r| r.source.as_str())
+        .filter(|r| r.condition.name() == "shaping-regular" && r.run == 0)
+        .map(|r| r.source.name())
         .collect();
     let mut expected = vec!["init"; 4];
     expected.extend(["dm", "bo", "bo", "bo", "dm", "bo", "bo", "bo"]);

@@ -118,10 +118,41 @@ impl Query {
     }
 }
 
-/// Answers queries. A front end that cannot answer (timeout, closed window) returns
-/// [`Feedback::Skip`]; the loop validates every answer with [`Query::validate`].
+/// A decision maker's reply to a query.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Reply {
+    /// The answer (a skip included), validated by the session.
+    Answer(Feedback),
+    /// Stop the run with the query still open (a server shutting down): the saved session
+    /// asks the same query again when it resumes.
+    Stop,
+}
+
+/// Answers queries for the run loop ([`crate::run`]). A front end that cannot answer (timeout,
+/// closed window) replies with [`Feedback::Skip`]; the session validates every answer with
+/// [`Query::validate`].
 pub trait DecisionMaker {
-    fn query(&mut self, query: &Query) -> Feedback;
+    /// The reply to `query`.
+    fn respond(&mut self, query: &Query) -> Reply;
+
+    /// The session refused the last answer for `error` (nothing changed; the query is still
+    /// open). Return `true` to be asked the same query again, as a person who fixes a typo
+    /// would be; the default, `false`, ends the run with the error, since a program that
+    /// answered wrongly would answer the same way again.
+    fn refused(&mut self, _query: &Query, _error: &Error) -> bool {
+        false
+    }
+}
+
+/// The decision maker of a run that never queries ([`Mode::Baseline`]): should a query come
+/// anyway, it stops the run with the query open rather than invent an answer.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct NoDecisionMaker;
+
+impl DecisionMaker for NoDecisionMaker {
+    fn respond(&mut self, _query: &Query) -> Reply {
+        Reply::Stop
+    }
 }
 
 /// A reproducible stand-in for a human who knows a reference point `x_ref` (a benchmark's
@@ -321,7 +352,15 @@ impl SimulatedDecisionMaker {
 }
 
 impl DecisionMaker for SimulatedDecisionMaker {
-    fn query(&mut self, query: &Query) -> Feedback {
+    fn respond(&mut self, query: &Query) -> Reply {
+        Reply::Answer(self.query(query))
+    }
+}
+
+impl SimulatedDecisionMaker {
+    /// The answer to `query` (see the type's docs); a query over a space of another dimension
+    /// than `x_ref` is skipped.
+    pub fn query(&mut self, query: &Query) -> Feedback {
         let space = query.space();
         if space.dim() != self.x_ref.len() {
             return Feedback::Skip;

@@ -49,6 +49,15 @@ pub enum Error {
          sampler (`Proposal::sample_unit` or the `CandidateSampler` impl) or raise the cap"
     )]
     RejectionLimit { attempts: usize, acceptance: f64 },
+    /// A call of the session's ask/answer/tell protocol came out of order (telling twice,
+    /// answering when no query is open). Nothing changed.
+    #[error("{call}() out of order: {reason}")]
+    OutOfOrder {
+        /// The call that came out of order (`tell`, `answer`).
+        call: &'static str,
+        /// What is open instead and what to call.
+        reason: String,
+    },
     /// A name (mode, metric) that is not known.
     #[error("unknown {kind} '{name}'; choose one of: {allowed}")]
     Unknown { kind: &'static str, name: String, allowed: String },

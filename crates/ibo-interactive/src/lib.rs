@@ -13,8 +13,10 @@
 //!   [`ibo_core::sampler::CandidateSampler`], so the optimizer draws its acquisition candidates
 //!   from it.
 //! * [`Mode`]: which kinds of feedback an experiment uses.
-//! * [`InteractiveOptimizer`] ([`session`]): Algorithm 1 itself, an ask/tell loop
-//!   (`next_step` -> [`Step`], `answer`, `tell`) that every front end drives.
+//! * [`InteractiveOptimizer`] ([`session`]): Algorithm 1 itself, an ask/tell state machine
+//!   (`next_step` -> [`Step`], `answer`, `tell`).
+//! * [`run()`] ([`run`](mod@run)): the one loop that drives it with an objective, a decision
+//!   maker and observers; every front end calls it.
 //!
 //! One interactive episode, as the loop runs it:
 //!
@@ -46,13 +48,15 @@ pub mod feedback;
 pub mod metric;
 pub mod mode;
 pub mod proposal;
+pub mod run;
 pub mod session;
 pub mod truncated;
 
-pub use decision_maker::{DecisionMaker, Query, SimulatedDecisionMaker};
+pub use decision_maker::{DecisionMaker, Query, Reply, SimulatedDecisionMaker};
 pub use error::{Error, Result};
 pub use feedback::{Feedback, FeedbackKind, Interaction};
 pub use metric::{InteractionMetric, Metric, MetricConfig};
 pub use mode::Mode;
 pub use proposal::{Proposal, ProposalConfig};
-pub use session::{Episode, InteractiveOptimizer, SessionConfig, Source, Step};
+pub use run::{run, Observer, RunError, RunSummary};
+pub use session::{CandidateSource, Episode, InteractiveOptimizer, SessionConfig, Source, Step};

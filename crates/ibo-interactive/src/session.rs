@@ -1,9 +1,8 @@
 //! The interactive loop of Algorithm 1 as an ask/tell state machine that never owns the loop.
 //!
 //! An [`InteractiveOptimizer`] owns the BO [`Optimizer`], the PEI [`Proposal`], the interaction
-//! [`Metric`] with its random stream, the [`Mode`] and the log of episode [`Source`]s. Every
-//! front end (CLI, experiment runner, web GUI, ROS2 node) drives one episode with the same three
-//! calls and re-implements no step of the algorithm:
+//! [`Metric`] with its random stream, the [`Mode`] and the log of episode [`Source`]s. The run
+//! loop ([`crate::run`], which every front end calls) drives one episode with three calls:
 //!
 //! 1. [`InteractiveOptimizer::next_step`] starts the episode. During the optimizer's initial
 //!    design it returns the next design point ([`Source::Init`]; the metric is not consulted).
@@ -33,7 +32,7 @@
 //! ```
 //! use ibo_core::{Direction, OptimizerConfig, Space};
 //! use ibo_interactive::*;
-//! # fn main() -> Result<()> {
+//! # fn main() -> std::result::Result<(), Box<dyn std::error::Error>> {
 //! let space = Space::from_bounds(&[(-5.0, 5.0), (-5.0, 5.0)])?;
 //! let mut optimizer = OptimizerConfig::new(space.clone());
 //! optimizer.direction = Direction::Minimize;
@@ -58,7 +57,8 @@ use crate::feedback::Feedback;
 use crate::metric::{InteractionMetric, Metric, MetricConfig};
 use crate::mode::Mode;
 use crate::proposal::{Proposal, ProposalConfig};
-use ibo_core::{Optimizer, OptimizerConfig, Rng};
+use crate::run::RunError;
+use ibo_core::{Objective, Optimizer, OptimizerConfig, Rng};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
@@ -93,6 +93,15 @@ impl Source {
     }
 }
 
+impl std::str::FromStr for Source {
+    type Err = Error;
+    fn from_str(name: &str) -> Result<Self> {
+        [Self::Init, Self::Bo, Self::Dm].into_iter().find(|s| s.name() == name).ok_or_else(|| {
+            Error::Unknown { kind: "source", name: name.into(), allowed: "init, bo, dm".into() }
+        })
+    }
+}
+
 impl fmt::Display for Source {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(self.name())
@@ -110,7 +119,7 @@ pub enum Step {
     Query(Query),
 }
 
-/// One completed episode, as [`InteractiveOptimizer::run_episode`] reports it.
+/// One completed episode, as the run loop reports it ([`crate::run`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Episode {
     /// 0-based episode index.
@@ -119,9 +128,39 @@ pub struct Episode {
     pub x: Vec<f64>,
     /// Its value, in the objective's sign.
     pub y: f64,
+    /// The best value so far, this episode included, in the optimizer's direction.
+    pub best_y: f64,
+    /// Where the point came from.
     pub source: Source,
     /// The DM's answer, if the DM was asked in this episode (including a skip).
     pub feedback: Option<Feedback>,
+    /// The evaluation seed the objective was given ([`ibo_core::evaluation_seed`]).
+    pub seed: u64,
+    /// Seconds from the start of the episode until the evaluation began (the ask, and the
+    /// DM's answer if asked).
+    pub ask_seconds: f64,
+    /// Seconds the objective took.
+    pub evaluation_seconds: f64,
+}
+
+/// Where the acquisition's candidates come from after the initial design.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CandidateSource {
+    /// The PEI proposal distribution ([`Optimizer::ask_with`] the proposal): the paper's
+    /// scheme, and the only source the interactive modes accept.
+    #[default]
+    Proposal,
+    /// The optimizer's own default candidates ([`Optimizer::ask`]: quasi-random points plus
+    /// local candidates, as configured). Only in [`Mode::Baseline`]: the library's default
+    /// optimizer run through the same loop.
+    Optimizer,
+}
+
+impl CandidateSource {
+    fn is_proposal(&self) -> bool {
+        *self == Self::Proposal
+    }
 }
 
 /// Everything that configures an [`InteractiveOptimizer`]; [`InteractiveOptimizer::new`]
@@ -134,12 +173,32 @@ pub struct SessionConfig {
     pub metric: MetricConfig,
     /// The PEI proposal's prior and `sigma_pref` (validated when built).
     pub proposal: ProposalConfig,
+    /// Where BO candidates come from (default: the proposal). Omitted from the serialized form
+    /// when it is the default, so that session files written before it existed read the same.
+    #[serde(default, skip_serializing_if = "CandidateSource::is_proposal")]
+    pub candidates: CandidateSource,
 }
 
 impl SessionConfig {
-    /// `optimizer`, `mode` and `metric` with the default proposal ([`ProposalConfig::default`]).
+    /// `optimizer`, `mode` and `metric` with the default proposal ([`ProposalConfig::default`])
+    /// and candidates from it.
     pub fn new(optimizer: OptimizerConfig, mode: Mode, metric: MetricConfig) -> Self {
-        Self { optimizer, mode, metric, proposal: ProposalConfig::default() }
+        Self {
+            optimizer,
+            mode,
+            metric,
+            proposal: ProposalConfig::default(),
+            candidates: CandidateSource::Proposal,
+        }
+    }
+
+    /// The library's default optimizer as a session: [`Mode::Baseline`] with the optimizer's
+    /// own candidates ([`CandidateSource::Optimizer`]); the metric is never consulted.
+    pub fn library_default(optimizer: OptimizerConfig) -> Self {
+        Self {
+            candidates: CandidateSource::Optimizer,
+            ..Self::new(optimizer, Mode::Baseline, MetricConfig::regular())
+        }
     }
 }
 
@@ -247,13 +306,23 @@ impl TryFrom<SessionState> for InteractiveOptimizer {
 
 /// An out-of-order call: names what was called and what to call instead.
 fn out_of_order(call: &'static str, reason: impl Into<String>) -> Error {
-    invalid(call, reason)
+    Error::OutOfOrder { call, reason: reason.into() }
 }
 
 impl InteractiveOptimizer {
     /// A fresh loop: a new optimizer, the prior proposal, the built metric and its stream
     /// `Rng::stream(seed, METRIC_STREAM)`. Errors on any invalid setting.
     pub fn new(config: SessionConfig) -> Result<Self> {
+        if config.mode.is_interactive() && config.candidates != CandidateSource::Proposal {
+            return Err(invalid(
+                "candidates",
+                format!(
+                    "the {} mode draws its candidates from the PEI proposal; the optimizer's own \
+                     candidates are for the baseline mode only",
+                    config.mode
+                ),
+            ));
+        }
         let metric = config.metric.build()?;
         let optimizer = Optimizer::new(config.optimizer.clone())?;
         let proposal = Proposal::new(optimizer.space().dim(), config.proposal.clone())?;
@@ -323,15 +392,8 @@ impl InteractiveOptimizer {
     /// (`direction.sign() * best_y`), as the metrics expect.
     fn best_history(&self) -> Vec<f64> {
         let sign = self.optimizer.config().direction.sign();
-        let mut best = f64::NEG_INFINITY;
-        self.optimizer
-            .observations()
-            .iter()
-            .map(|o| {
-                best = best.max(sign * o.y);
-                best
-            })
-            .collect()
+        let values = self.optimizer.observations().iter().map(|o| sign * o.y);
+        ibo_core::objective::best_so_far(values, 1.0)
     }
 
     /// Starts the episode (or returns the open step again). See the [module docs](self).
@@ -377,9 +439,13 @@ impl InteractiveOptimizer {
         Ok(step)
     }
 
-    /// A PEI step: EI over candidates from the proposal. Leaves the state unchanged on error.
+    /// A BO step: the acquisition over candidates from the proposal (PEI) or, for the library
+    /// default, the optimizer's own. Leaves the state unchanged on error.
     fn bo_step(&mut self) -> Result<Step> {
-        let x = self.optimizer.ask_with(&self.proposal)?;
+        let x = match self.config.candidates {
+            CandidateSource::Proposal => self.optimizer.ask_with(&self.proposal)?,
+            CandidateSource::Optimizer => self.optimizer.ask()?,
+        };
         self.pending = Pending::Evaluate { x: x.clone(), source: Source::Bo, answer: None };
         Ok(Step::Evaluate { x, source: Source::Bo })
     }
@@ -463,32 +529,18 @@ impl InteractiveOptimizer {
         Ok(())
     }
 
-    /// One whole episode: `next_step()`, the DM's answer if asked (`dm`), `evaluate(x)` and
-    /// `tell`. An invalid answer from `dm` is returned as an error with the query still open
-    /// (calling `run_episode` again asks the DM again). A non-finite value is an error with
-    /// the point still open.
+    /// One whole episode through the run loop ([`crate::run::run_episode`]) without
+    /// observers: `next_step()`, the DM's answer if asked, the objective's value, `tell`. An
+    /// error leaves the open step open (see [`crate::run`]).
     pub fn run_episode(
         &mut self,
-        mut evaluate: impl FnMut(&[f64]) -> f64,
+        mut objective: impl Objective,
         dm: &mut dyn DecisionMaker,
-    ) -> Result<Episode> {
-        let episode = self.episode();
-        let (x, source, feedback) = match self.next_step()? {
-            Step::Evaluate { x, source } => (x, source, None),
-            Step::Query(query) => {
-                let feedback = dm.query(&query);
-                match self.answer(feedback.clone())? {
-                    Some(x) => (x, Source::Dm, Some(feedback)),
-                    None => match self.next_step()? {
-                        Step::Evaluate { x, source } => (x, source, Some(feedback)),
-                        Step::Query(_) => unreachable!("a skipped query is followed by BO"),
-                    },
-                }
-            }
-        };
-        let y = evaluate(&x);
-        self.tell(&x, y)?;
-        Ok(Episode { episode, x, y, source, feedback })
+    ) -> std::result::Result<Episode, RunError> {
+        match crate::run::run_episode(self, &mut objective, dm, &mut [])? {
+            Some(episode) => Ok(episode),
+            None => Err(RunError::Stopped),
+        }
     }
 }
 

@@ -18,7 +18,7 @@ use crate::messages::StringMessage;
 use crate::node::{take_all, write, Matches, Node, Reader, Writer};
 use crate::remote_env::POLL;
 use crate::topics::Topics;
-use ibo_interactive::{DecisionMaker, Feedback, Query};
+use ibo_interactive::{DecisionMaker, Feedback, Query, Reply};
 use serde_json::Value;
 use std::time::{Duration, Instant};
 
@@ -133,14 +133,14 @@ impl RemoteDecisionMaker {
 
 impl DecisionMaker for RemoteDecisionMaker {
     /// [`RemoteDecisionMaker::ask`]; a DDS failure is reported as an event and skips.
-    fn query(&mut self, query: &Query) -> Feedback {
-        match self.ask(query) {
+    fn respond(&mut self, query: &Query) -> Reply {
+        Reply::Answer(match self.ask(query) {
             Ok(feedback) => feedback,
             Err(error) => {
                 let query_id = self.next_id.saturating_sub(1);
                 self.events.push(DmEvent::Rejected { query_id, reason: error.to_string() });
                 Feedback::Skip
             }
-        }
+        })
     }
 }

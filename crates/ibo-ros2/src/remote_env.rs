@@ -282,3 +282,22 @@ impl RemoteEnvironment {
         self.events.push(Event::Ignored { episode, expected });
     }
 }
+
+/// J(theta) from the environment node ([`RemoteEnvironment::evaluate`]). An error the node
+/// reports concerns the point; every other error (timeout, DDS) ends the objective.
+impl ibo_core::Objective for RemoteEnvironment {
+    fn evaluate(
+        &mut self,
+        x: &[f64],
+        _context: &ibo_core::EvalContext,
+    ) -> std::result::Result<f64, ibo_core::ObjectiveError> {
+        RemoteEnvironment::evaluate(self, x).map_err(|error| match error {
+            crate::Error::Environment { .. } => ibo_core::ObjectiveError::point(error),
+            other => ibo_core::ObjectiveError::fatal(other),
+        })
+    }
+
+    fn describe(&self) -> String {
+        "the ROS2 environment".into()
+    }
+}

@@ -1,20 +1,26 @@
 //! The session driver: one thread that owns the [`InteractiveOptimizer`], the task and the
-//! store, and runs Algorithm 1 with the web page as the decision maker.
+//! store, and runs Algorithm 1 through the one run loop ([`ibo_interactive::run()`]) with the
+//! web page as the decision maker.
 //!
-//! Each episode is `next_step()`; an `Evaluate` step is rolled out, committed and told; a
-//! `Query` waits for an [`Command::Answer`] from the HTTP layer. Every observation and every
-//! answer is committed to the store before the view shows it and before the answer's HTTP
-//! reply is sent. The driver re-implements no step of the algorithm: it only calls the loop's
-//! `next_step`, `answer` and `tell` and the task's rollout.
+//! The driver takes no step of the algorithm itself. It gives the run loop a decision maker
+//! ([`WebDecisionMaker`]) that waits for an [`Command::Answer`] from the HTTP layer, and an
+//! observer ([`Recorder`]) that commits every answer and every observation to the store before
+//! the view shows it and before the answer's HTTP reply is sent.
 
-use crate::error::{Error, Result};
-use crate::evaluator::SharedEvaluator;
-use crate::spec::{evaluation_seed, SessionSpec};
+use crate::error::Result;
+use crate::objective::SharedObjective;
+use crate::spec::SessionSpec;
 use crate::store::{Event, LoggedEvent, SessionStore};
 use crate::view::{rows, EpisodeRow, Phase, QueryView, Status};
+use ibo_core::Objective;
 use ibo_envs::Task;
-use ibo_interactive::{Feedback, InteractiveOptimizer, Source, Step};
+use ibo_interactive::run::{Flow, Observer, ObserverError};
+use ibo_interactive::{
+    DecisionMaker, Episode, Feedback, InteractiveOptimizer, Query, Reply, Source,
+};
 use serde::Serialize;
+use std::cell::RefCell;
+use std::rc::Rc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{Receiver, RecvTimeoutError, TryRecvError};
 use std::sync::{Arc, RwLock};
@@ -121,18 +127,227 @@ impl Shared {
     }
 }
 
+/// An answer's HTTP reply, held until the episode it produced is committed.
+struct PendingReply {
+    episode: usize,
+    received: Instant,
+    reply: oneshot::Sender<std::result::Result<AnswerOutcome, Rejection>>,
+}
+
+/// What the decision maker and the recorder share on the driver thread.
+struct Link {
+    shared: Arc<Shared>,
+    store: Box<dyn SessionStore>,
+    commands: Receiver<Command>,
+    pending: Option<PendingReply>,
+    /// The committed answer of the current episode, shown with its observation.
+    last_answer: Option<(usize, Feedback)>,
+}
+
+impl Link {
+    fn stopped(&self) -> bool {
+        self.shared.stop.load(Ordering::SeqCst)
+    }
+
+    /// Answers the held reply with `result`, if one is held.
+    fn reply(&mut self, result: std::result::Result<AnswerOutcome, Rejection>) {
+        if let Some(pending) = self.pending.take() {
+            let _ = pending.reply.send(result);
+        }
+    }
+
+    /// Answers arriving while no query is open are refused with 409.
+    fn refuse_stale_answers(&self, running: usize) {
+        loop {
+            match self.commands.try_recv() {
+                Ok(Command::Answer { reply, episode, .. }) => {
+                    let message = format!(
+                        "no query is open for episode {episode}: the optimizer is running \
+                         episode {running}; reload the state and answer the next query"
+                    );
+                    let _ = reply.send(Err(Rejection::Conflict(message)));
+                }
+                Err(TryRecvError::Empty | TryRecvError::Disconnected) => return,
+            }
+        }
+    }
+
+    /// Commits `event` with the session's state and keeps it for exports.
+    fn commit(&mut self, event: &Event, session: &InteractiveOptimizer) -> Result<LoggedEvent> {
+        let state = serde_json::to_string(session)?;
+        let logged = self.store.append(event, &state)?;
+        self.shared.record(logged.clone());
+        Ok(logged)
+    }
+}
+
+/// The page as the run loop's decision maker: waits for the answer to the open query,
+/// refusing answers to other episodes (409) and, through [`DecisionMaker::refused`], answers
+/// the session refuses (422); stops with the query open when the server stops.
+struct WebDecisionMaker(Rc<RefCell<Link>>);
+
+impl DecisionMaker for WebDecisionMaker {
+    fn respond(&mut self, query: &Query) -> Reply {
+        let episode = query.episode();
+        loop {
+            let link = self.0.borrow();
+            if link.stopped() {
+                return Reply::Stop;
+            }
+            let command = match link.commands.recv_timeout(Duration::from_millis(100)) {
+                Ok(command) => command,
+                Err(RecvTimeoutError::Timeout) => continue,
+                Err(RecvTimeoutError::Disconnected) => {
+                    link.shared.stop.store(true, Ordering::SeqCst);
+                    return Reply::Stop;
+                }
+            };
+            drop(link);
+            let Command::Answer { episode: answered, feedback, received, reply } = command;
+            if answered != episode {
+                let message = format!(
+                    "the answer is for episode {answered}, but the open query is episode \
+                     {episode}; that query was already answered"
+                );
+                let _ = reply.send(Err(Rejection::Conflict(message)));
+                continue;
+            }
+            self.0.borrow_mut().pending = Some(PendingReply { episode, received, reply });
+            return Reply::Answer(feedback);
+        }
+    }
+
+    fn refused(&mut self, _query: &Query, error: &ibo_interactive::Error) -> bool {
+        self.0.borrow_mut().reply(Err(Rejection::Invalid(error.to_string())));
+        true
+    }
+}
+
+/// The run loop's observer on the web side: commits answers and observations, then shows them.
+struct Recorder(Rc<RefCell<Link>>);
+
+impl Observer for Recorder {
+    fn starting(
+        &mut self,
+        session: &InteractiveOptimizer,
+    ) -> std::result::Result<Flow, ObserverError> {
+        let link = self.0.borrow();
+        if link.stopped() {
+            return Ok(Flow::Break(()));
+        }
+        if session.open_step().is_none() {
+            let phase = Phase::Running { episode: session.episode(), source: None, x: None };
+            link.shared.publish(phase, None);
+        }
+        Ok(Flow::Continue(()))
+    }
+
+    fn querying(
+        &mut self,
+        _session: &InteractiveOptimizer,
+        query: &Query,
+    ) -> std::result::Result<(), ObserverError> {
+        let link = self.0.borrow();
+        let history = link.shared.view.read().expect("view lock").history.clone();
+        link.shared.publish(Phase::Waiting { query: QueryView::new(query, &history) }, None);
+        Ok(())
+    }
+
+    fn answered(
+        &mut self,
+        session: &InteractiveOptimizer,
+        episode: usize,
+        feedback: &Feedback,
+    ) -> std::result::Result<(), ObserverError> {
+        let mut link = self.0.borrow_mut();
+        let answer = Event::Answer { episode, feedback: feedback.clone() };
+        if let Err(error) = link.commit(&answer, session) {
+            link.reply(Err(Rejection::Unavailable(error.to_string())));
+            return Err(Box::new(error));
+        }
+        link.last_answer = Some((episode, feedback.clone()));
+        if *feedback == Feedback::Skip {
+            let server_ms =
+                link.pending.as_ref().map_or(0.0, |p| p.received.elapsed().as_secs_f64() * 1e3);
+            let outcome =
+                AnswerOutcome { episode, skipped: true, row: None, evaluation_ms: 0.0, server_ms };
+            link.reply(Ok(outcome));
+        }
+        Ok(())
+    }
+
+    fn evaluating(
+        &mut self,
+        session: &InteractiveOptimizer,
+        x: &[f64],
+        source: Source,
+    ) -> std::result::Result<(), ObserverError> {
+        let running = Phase::Running {
+            episode: session.episode(),
+            source: Some(source),
+            x: Some(x.to_vec()),
+        };
+        self.0.borrow().shared.publish(running, None);
+        Ok(())
+    }
+
+    fn episode(
+        &mut self,
+        session: &InteractiveOptimizer,
+        episode: &Episode,
+    ) -> std::result::Result<Flow, ObserverError> {
+        let mut link = self.0.borrow_mut();
+        let evaluation_ms = episode.evaluation_seconds * 1e3;
+        let event = Event::Observation {
+            episode: episode.episode,
+            x: episode.x.clone(),
+            y: episode.y,
+            source: episode.source,
+            seed: episode.seed,
+            evaluation_ms,
+        };
+        let logged = match link.commit(&event, session) {
+            Ok(logged) => logged,
+            Err(error) => {
+                link.reply(Err(Rejection::Unavailable(error.to_string())));
+                return Err(Box::new(error));
+            }
+        };
+        let row = rows(std::slice::from_ref(&logged)).pop().expect("one observation");
+        let best_y = {
+            let view = link.shared.view.read().expect("view lock");
+            view.history.last().map_or(episode.y, |r| r.best_y.max(episode.y))
+        };
+        let feedback =
+            link.last_answer.take().filter(|(e, _)| *e == episode.episode).map(|(_, f)| f);
+        let row = EpisodeRow { best_y, feedback, ..row };
+        let next = Phase::Running { episode: episode.episode + 1, source: None, x: None };
+        link.shared.publish(next, Some(row.clone()));
+        if link.pending.as_ref().is_some_and(|p| p.episode == episode.episode) {
+            let server_ms =
+                link.pending.as_ref().map_or(0.0, |p| p.received.elapsed().as_secs_f64() * 1e3);
+            let outcome = AnswerOutcome {
+                episode: episode.episode,
+                skipped: false,
+                evaluation_ms: row.evaluation_ms,
+                row: Some(row),
+                server_ms,
+            };
+            link.reply(Ok(outcome));
+        }
+        link.refuse_stale_answers(session.episode());
+        Ok(if link.stopped() { Flow::Break(()) } else { Flow::Continue(()) })
+    }
+}
+
 /// The driver thread's state.
 pub struct Driver {
     spec: SessionSpec,
     task: Task,
     session: InteractiveOptimizer,
-    store: Box<dyn SessionStore>,
-    shared: Arc<Shared>,
-    commands: Receiver<Command>,
-    /// The committed answer of the current episode, shown with its observation.
-    last_answer: Option<(usize, Feedback)>,
+    link: Link,
     /// Where returns come from when not from the task's own simulator.
-    evaluator: Option<SharedEvaluator>,
+    objective: Option<SharedObjective>,
 }
 
 impl Driver {
@@ -143,7 +358,7 @@ impl Driver {
         store: Box<dyn SessionStore>,
         shared: Arc<Shared>,
         commands: Receiver<Command>,
-        evaluator: Option<SharedEvaluator>,
+        objective: Option<SharedObjective>,
     ) -> Result<Self> {
         let spec = store.spec().clone();
         let task = spec.task()?;
@@ -152,37 +367,56 @@ impl Driver {
             Some(Event::Answer { episode, feedback }) => Some((episode, feedback)),
             _ => None,
         };
-        Ok(Self { spec, task, session, store, shared, commands, last_answer, evaluator })
-    }
-
-    fn stopped(&self) -> bool {
-        self.shared.stop.load(Ordering::SeqCst)
+        let link = Link { shared, store, commands, pending: None, last_answer };
+        Ok(Self { spec, task, session, link, objective })
     }
 
     /// Runs the session until the budget is spent, then answers commands until the server
     /// stops. A failure is shown on the page and answered with 503.
-    pub fn run(mut self) {
-        if let Err(error) = self.run_episodes() {
-            let message = format!(
-                "{error}. The last saved step is kept: restart `ibo serve` on the same file to \
-                 resume"
-            );
-            self.shared.publish(Phase::Failed { message: message.clone() }, None);
-            self.refuse_until_stopped(Rejection::Unavailable(message));
-            return;
-        }
-        if self.stopped() {
-            return;
-        }
-        self.shared.publish(Phase::Finished, None);
-        let message = format!(
-            "the session is finished ({} of {} episodes); start a new one with another --session",
-            self.session.episode(),
-            self.spec.episodes
+    pub fn run(self) {
+        let Self { spec, mut task, mut session, link, mut objective } = self;
+        let link = Rc::new(RefCell::new(link));
+        let mut dm = WebDecisionMaker(link.clone());
+        let mut recorder = Recorder(link.clone());
+        let objective: &mut dyn Objective = match &mut objective {
+            Some(objective) => objective,
+            None => &mut task,
+        };
+        let result = ibo_interactive::run(
+            &mut session,
+            objective,
+            &mut dm,
+            spec.episodes,
+            &mut [&mut recorder],
         );
-        self.refuse_until_stopped(Rejection::Conflict(message));
+        if let Err(error) = result {
+            let message = format!(
+                "{}. The last saved step is kept: restart `ibo serve` on the same file to \
+                 resume",
+                chain(&error)
+            );
+            let mut link = link.borrow_mut();
+            link.reply(Err(Rejection::Unavailable(message.clone())));
+            link.shared.publish(Phase::Failed { message: message.clone() }, None);
+            link.refuse_until_stopped(Rejection::Unavailable(message));
+            return;
+        }
+        let link = link.borrow();
+        if link.stopped() {
+            return;
+        }
+        link.shared.publish(Phase::Finished, None);
+        let message = format!(
+            "the session is finished ({} of {} episodes); start a new one in another session \
+             file",
+            session.episode(),
+            spec.episodes
+        );
+        link.refuse_until_stopped(Rejection::Conflict(message));
     }
+}
 
+impl Link {
     fn refuse_until_stopped(&self, rejection: Rejection) {
         while !self.stopped() {
             match self.commands.recv_timeout(Duration::from_millis(100)) {
@@ -194,140 +428,16 @@ impl Driver {
             }
         }
     }
+}
 
-    fn run_episodes(&mut self) -> Result<()> {
-        while self.session.episode() < self.spec.episodes && !self.stopped() {
-            let episode = self.session.episode();
-            if self.session.open_step().is_none() {
-                self.shared.publish(Phase::Running { episode, source: None, x: None }, None);
-            }
-            match self.session.next_step()? {
-                Step::Evaluate { x, source } => {
-                    self.evaluate(x, source)?;
-                    self.refuse_stale_answers();
-                }
-                Step::Query(query) => {
-                    let history = self.shared.view.read().expect("view lock").history.clone();
-                    let view = QueryView::new(&query, &history);
-                    self.shared.publish(Phase::Waiting { query: view }, None);
-                    self.wait_for_answer(episode)?;
-                }
-            }
-        }
-        Ok(())
+/// An error and its causes, joined by ": ".
+pub fn chain(error: &dyn std::error::Error) -> String {
+    let mut text = error.to_string();
+    let mut source = error.source();
+    while let Some(cause) = source {
+        text.push_str(": ");
+        text.push_str(&cause.to_string());
+        source = cause.source();
     }
-
-    /// Answers arriving while no query is open are refused with 409.
-    fn refuse_stale_answers(&self) {
-        loop {
-            match self.commands.try_recv() {
-                Ok(Command::Answer { reply, episode, .. }) => {
-                    let message = format!(
-                        "no query is open for episode {episode}: the optimizer is running \
-                         episode {}; reload the state and answer the next query",
-                        self.session.episode()
-                    );
-                    let _ = reply.send(Err(Rejection::Conflict(message)));
-                }
-                Err(TryRecvError::Empty | TryRecvError::Disconnected) => return,
-            }
-        }
-    }
-
-    /// Blocks until a valid answer for the query of `episode` is committed (and, unless it is a
-    /// skip, evaluated, committed and told), refusing invalid and stale answers.
-    fn wait_for_answer(&mut self, episode: usize) -> Result<()> {
-        loop {
-            if self.stopped() {
-                return Ok(());
-            }
-            let command = match self.commands.recv_timeout(Duration::from_millis(100)) {
-                Ok(command) => command,
-                Err(RecvTimeoutError::Timeout) => continue,
-                Err(RecvTimeoutError::Disconnected) => {
-                    self.shared.stop.store(true, Ordering::SeqCst);
-                    return Ok(());
-                }
-            };
-            let Command::Answer { episode: answered, feedback, received, reply } = command;
-            if answered != episode {
-                let message = format!(
-                    "the answer is for episode {answered}, but the open query is episode \
-                     {episode}; that query was already answered"
-                );
-                let _ = reply.send(Err(Rejection::Conflict(message)));
-                continue;
-            }
-            let x_user = match self.session.answer(feedback.clone()) {
-                Ok(x_user) => x_user,
-                Err(error) => {
-                    let _ = reply.send(Err(Rejection::Invalid(error.to_string())));
-                    continue;
-                }
-            };
-            let state = serde_json::to_string(&self.session)?;
-            let answer = Event::Answer { episode, feedback: feedback.clone() };
-            match self.store.append(&answer, &state) {
-                Ok(logged) => self.shared.record(logged),
-                Err(error) => {
-                    let _ = reply.send(Err(Rejection::Unavailable(error.to_string())));
-                    return Err(error);
-                }
-            }
-            self.last_answer = Some((episode, feedback));
-            let outcome = match x_user {
-                None => AnswerOutcome {
-                    episode,
-                    skipped: true,
-                    row: None,
-                    evaluation_ms: 0.0,
-                    server_ms: received.elapsed().as_secs_f64() * 1e3,
-                },
-                Some(x) => match self.evaluate(x, Source::Dm) {
-                    Ok(row) => AnswerOutcome {
-                        episode,
-                        skipped: false,
-                        evaluation_ms: row.evaluation_ms,
-                        row: Some(row),
-                        server_ms: received.elapsed().as_secs_f64() * 1e3,
-                    },
-                    Err(error) => {
-                        let _ = reply.send(Err(Rejection::Unavailable(error.to_string())));
-                        return Err(error);
-                    }
-                },
-            };
-            let _ = reply.send(Ok(outcome));
-            return Ok(());
-        }
-    }
-
-    /// Rolls out `x`, tells the loop, commits the observation and shows it.
-    fn evaluate(&mut self, x: Vec<f64>, source: Source) -> Result<EpisodeRow> {
-        let episode = self.session.episode();
-        let running = Phase::Running { episode, source: Some(source), x: Some(x.clone()) };
-        self.shared.publish(running, None);
-        let seed = evaluation_seed(self.spec.seed(), episode);
-        let start = Instant::now();
-        let y = match &self.evaluator {
-            Some(evaluator) => evaluator.evaluate(&x, seed).map_err(Error::Evaluation)?,
-            None => self.task.episode_return(&x, seed)?,
-        };
-        let evaluation_ms = start.elapsed().as_secs_f64() * 1e3;
-        self.session.tell(&x, y)?;
-        let state = serde_json::to_string(&self.session)?;
-        let event = Event::Observation { episode, x, y, source, seed, evaluation_ms };
-        let logged = self.store.append(&event, &state)?;
-        let row = rows(std::slice::from_ref(&logged)).pop().expect("one observation");
-        self.shared.record(logged);
-        let best_y = {
-            let view = self.shared.view.read().expect("view lock");
-            view.history.last().map_or(y, |r| r.best_y.max(y))
-        };
-        let feedback = self.last_answer.take().filter(|(e, _)| *e == episode).map(|(_, f)| f);
-        let row = EpisodeRow { best_y, feedback, ..row };
-        let next = Phase::Running { episode: episode + 1, source: None, x: None };
-        self.shared.publish(next, Some(row.clone()));
-        Ok(row)
-    }
+    text
 }

@@ -2,37 +2,132 @@
 
 use std::path::PathBuf;
 
+/// A setting of a session or a server, as the library names it; a front end maps it to its
+/// own spelling (the CLI to a flag).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Setting {
+    /// The task ([`crate::SpecRequest::env`]).
+    Env,
+    /// The IBO mode.
+    Mode,
+    /// The interaction metric and its settings.
+    Metric,
+    /// The episode budget.
+    Episodes,
+    /// The quasi-random initial design.
+    InitialPoints,
+    /// Acquisition candidates per ask.
+    Candidates,
+    /// The session seed.
+    Seed,
+    /// The preference variance of eq. 9.
+    SigmaPref,
+    /// The session file.
+    Session,
+    /// The address to listen on.
+    Host,
+    /// The access token.
+    Token,
+    /// The port to listen on.
+    Port,
+    /// The largest request body.
+    BodyLimit,
+}
+
+impl Setting {
+    /// The setting's name in messages.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Env => "env",
+            Self::Mode => "mode",
+            Self::Metric => "metric",
+            Self::Episodes => "episodes",
+            Self::InitialPoints => "initial points",
+            Self::Candidates => "candidates",
+            Self::Seed => "seed",
+            Self::SigmaPref => "sigma_pref",
+            Self::Session => "session file",
+            Self::Host => "host",
+            Self::Token => "token",
+            Self::Port => "port",
+            Self::BodyLimit => "body limit",
+        }
+    }
+}
+
+impl std::fmt::Display for Setting {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 /// Errors of the session store, the session driver and the server.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
-    /// A setting of `ibo serve` is invalid (names the flag).
-    #[error("invalid setting {flag}: {reason}")]
-    InvalidConfig { flag: &'static str, reason: String },
+    /// A setting is invalid.
+    #[error("invalid {setting}: {reason}")]
+    InvalidConfig {
+        /// Which setting.
+        setting: Setting,
+        /// Why, and what to give instead.
+        reason: String,
+    },
     /// The session file is held by another running server.
     #[error(
         "{path} is in use by another running `ibo serve` (the file is locked); open that \
-         server's page, stop it first, or pass another --session FILE"
+         server's page, stop it first, or choose another session file"
     )]
-    Locked { path: PathBuf },
+    Locked {
+        /// The file.
+        path: PathBuf,
+    },
     /// The session file is not a readable ibo session.
     #[error(
         "{path} is not a readable ibo session file: {reason}; it was left untouched. Restore \
-         an intact copy or pass another --session FILE"
+         an intact copy or choose another session file"
     )]
-    Corrupt { path: PathBuf, reason: String },
+    Corrupt {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong with it.
+        reason: String,
+    },
     /// The session file was written by an incompatible build of ibo.
     #[error(
         "{path} was written by an incompatible ibo ({reason}); it was left untouched. Open it \
-         with the ibo version that wrote it (`ibo session FILE --json OUT` exports it), or pass \
-         another --session FILE"
+         with the ibo version that wrote it (`ibo session FILE --json OUT` exports it), or \
+         choose another session file"
     )]
-    Incompatible { path: PathBuf, reason: String },
-    /// The settings given on the command line differ from the stored session's.
+    Incompatible {
+        /// The file.
+        path: PathBuf,
+        /// Which part does not fit.
+        reason: String,
+    },
+    /// The settings given differ from the stored session's.
     #[error(
-        "{path} holds a session with {flag} {stored}, not {given}; drop {flag} to resume it, \
-         or pass another --session FILE to start a new one"
+        "{path} holds a session with {setting} {stored}, not {given}; leave {setting} unset \
+         to resume it, or choose another session file to start a new one"
     )]
-    ConfigMismatch { path: PathBuf, flag: &'static str, stored: String, given: String },
+    ConfigMismatch {
+        /// The file.
+        path: PathBuf,
+        /// Which setting differs.
+        setting: Setting,
+        /// The stored value.
+        stored: String,
+        /// The value given.
+        given: String,
+    },
+    /// The server cannot listen on the address.
+    #[error("cannot listen on {address}: {source}; choose another port (0 picks a free one)")]
+    Listen {
+        /// `ip:port`.
+        address: String,
+        /// The operating system's error.
+        #[source]
+        source: std::io::Error,
+    },
     /// The episode's return could not be obtained from a plugged-in evaluator.
     #[error("the episode could not be evaluated: {0}")]
     Evaluation(String),
@@ -71,7 +166,23 @@ pub enum Error {
 /// Result alias of the web crate.
 pub type Result<T> = std::result::Result<T, Error>;
 
+impl Error {
+    /// The setting the error is about, if it is about one (for a front end to name it).
+    pub fn setting(&self) -> Option<Setting> {
+        match self {
+            Self::InvalidConfig { setting, .. } | Self::ConfigMismatch { setting, .. } => {
+                Some(*setting)
+            }
+            Self::Locked { .. } | Self::Corrupt { .. } | Self::Incompatible { .. } => {
+                Some(Setting::Session)
+            }
+            Self::Listen { .. } => Some(Setting::Port),
+            _ => None,
+        }
+    }
+}
+
 /// Shorthand for an [`Error::InvalidConfig`].
-pub(crate) fn invalid(flag: &'static str, reason: impl Into<String>) -> Error {
-    Error::InvalidConfig { flag, reason: reason.into() }
+pub(crate) fn invalid(setting: Setting, reason: impl Into<String>) -> Error {
+    Error::InvalidConfig { setting, reason: reason.into() }
 }

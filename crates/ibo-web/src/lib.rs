@@ -23,8 +23,8 @@
 pub mod api;
 pub mod driver;
 pub mod error;
-pub mod evaluator;
 pub mod export;
+pub mod objective;
 pub mod replay;
 pub mod server;
 pub mod spec;
@@ -32,8 +32,8 @@ pub mod sqlite;
 pub mod store;
 pub mod view;
 
-pub use error::{Error, Result};
-pub use evaluator::{Evaluator, SharedEvaluator};
+pub use error::{Error, Result, Setting};
+pub use objective::SharedObjective;
 pub use replay::{replay, restore, Restored};
 pub use server::{ServeOptions, Server, DEFAULT_BODY_LIMIT};
 pub use spec::{evaluation_seed, SessionSpec, SpecRequest};

@@ -3,8 +3,8 @@
 
 use crate::api::{self, App};
 use crate::driver::{Driver, Shared};
-use crate::error::{invalid, Error, Result};
-use crate::evaluator::SharedEvaluator;
+use crate::error::{invalid, Error, Result, Setting};
+use crate::objective::SharedObjective;
 use crate::replay::{restore, Restored};
 use crate::spec::SpecRequest;
 use crate::sqlite::SqliteStore;
@@ -39,7 +39,7 @@ pub struct ServeOptions {
     /// Stop on Ctrl-C (the CLI); tests stop with [`Server::shutdown`].
     pub handle_ctrl_c: bool,
     /// Where returns come from; `None` runs the task's own simulator.
-    pub evaluator: Option<SharedEvaluator>,
+    pub objective: Option<SharedObjective>,
 }
 
 impl ServeOptions {
@@ -53,7 +53,7 @@ impl ServeOptions {
             token: None,
             body_limit: DEFAULT_BODY_LIMIT,
             handle_ctrl_c: false,
-            evaluator: None,
+            objective: None,
         }
     }
 
@@ -63,29 +63,32 @@ impl ServeOptions {
             IpAddr::V4(Ipv4Addr::LOCALHOST)
         } else {
             self.host.parse().map_err(|_| {
-                invalid("--host", format!("'{}' is not an IP address (e.g. 127.0.0.1)", self.host))
+                invalid(
+                    Setting::Host,
+                    format!("'{}' is not an IP address (e.g. 127.0.0.1)", self.host),
+                )
             })?
         };
         if let Some(token) = &self.token {
             let safe = |c: char| c.is_ascii_alphanumeric() || "-._~".contains(c);
             if token.len() < 8 || !token.chars().all(safe) {
                 return Err(invalid(
-                    "--token",
+                    Setting::Token,
                     "use at least 8 characters from A-Z a-z 0-9 - . _ ~ (e.g. the output of \
                      `openssl rand -hex 16`)",
                 ));
             }
         } else if !ip.is_loopback() {
             return Err(invalid(
-                "--host",
+                Setting::Host,
                 format!(
-                    "{ip} is reachable from other machines; pass --token TOKEN as well, so that \
-                     only holders of the printed URL can answer"
+                    "{ip} is reachable from other machines; give a token as well, so that only \
+                     holders of the printed URL can answer"
                 ),
             ));
         }
         if self.body_limit < 1024 {
-            return Err(invalid("body limit", "must be at least 1024 bytes"));
+            return Err(invalid(Setting::BodyLimit, "must be at least 1024 bytes"));
         }
         Ok(ip)
     }
@@ -110,14 +113,9 @@ impl Server {
     /// file that fails a check.
     pub fn start(options: ServeOptions) -> Result<Self> {
         let ip = options.address()?;
-        let listener =
-            std::net::TcpListener::bind((ip, options.port)).map_err(|source| Error::Io {
-                what: format!(
-                    "cannot listen on {ip}:{}; pass another --port (0 picks a free one)",
-                    options.port
-                ),
-                source,
-            })?;
+        let listener = std::net::TcpListener::bind((ip, options.port)).map_err(|source| {
+            Error::Listen { address: format!("{ip}:{}", options.port), source }
+        })?;
         let address = listener
             .local_addr()
             .map_err(|source| Error::Io { what: "cannot read the bound address".into(), source })?;
@@ -139,8 +137,8 @@ impl Server {
         let info = store.info().clone();
         let session_info = session_info(&spec, &task, &info, path, &restored)?;
         let (commands, receiver) = mpsc::channel();
-        let evaluator = options.evaluator.clone();
-        let driver = Driver::new(session, Box::new(store), shared.clone(), receiver, evaluator)?;
+        let objective = options.objective.clone();
+        let driver = Driver::new(session, Box::new(store), shared.clone(), receiver, objective)?;
         let driver = std::thread::Builder::new()
             .name("ibo-session".into())
             .spawn(move || driver.run())

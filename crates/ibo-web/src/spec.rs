@@ -1,22 +1,17 @@
 //! What a session is: the task, the episode budget and Algorithm 1's configuration, validated
 //! once when built ([`SpecRequest::build`]) and stored as the first record of a session file.
 
-use crate::error::{invalid, Error, Result};
-use ibo_core::{Direction, OptimizerConfig, Parameter, Rng, Space};
+use crate::error::{invalid, Error, Result, Setting};
+use ibo_core::{Direction, OptimizerConfig};
 use ibo_envs::Task;
 use ibo_interactive::{InteractiveOptimizer, MetricConfig, Mode, ProposalConfig, SessionConfig};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
-/// Stream index mixed with the session seed for the evaluation seeds ([`evaluation_seed`]), so
-/// that they never share draws with the optimizer or the metric.
-pub const EVALUATION_STREAM: u64 = 0x4556_414c; // "EVAL"
-
 /// The episode seed of episode `episode` (0-based) of a session seeded with `seed`: the start
-/// state of its rollout (CartPole's random start) is drawn from it.
-pub fn evaluation_seed(seed: u64, episode: usize) -> u64 {
-    Rng::stream(seed ^ EVALUATION_STREAM, episode as u64).next_u64()
-}
+/// state of its rollout (CartPole's random start) is drawn from it. The run loop passes it to
+/// the objective ([`ibo_core::evaluation_seed`]).
+pub use ibo_core::evaluation_seed;
 
 /// A validated session: the task name, the number of episodes and the loop's configuration.
 /// The search space is the task's parameter bounds, maximized (returns).
@@ -81,104 +76,126 @@ pub struct SpecRequest {
 
 impl SpecRequest {
     /// A new session's spec: the given settings, defaults for the rest, all validated (the
-    /// error names the flag).
+    /// error names the [`Setting`]).
     pub fn build(&self) -> Result<SessionSpec> {
         let env = self.env.clone().unwrap_or_else(|| "cartpole".to_string());
-        let task = ibo_envs::task(&env).map_err(|e| invalid("--env", e.to_string()))?;
+        let task = ibo_envs::task(&env).map_err(|e| invalid(Setting::Env, e.to_string()))?;
         let mode = self.mode.unwrap_or(Mode::Mixture);
         if !mode.is_interactive() {
             return Err(invalid(
-                "--mode",
+                Setting::Mode,
                 "the baseline never asks the decision maker; use `ibo optimize` for it, or \
                  choose preference, shaping or mixture",
             ));
         }
         let metric = self.metric.clone().unwrap_or_else(MetricConfig::regular);
-        metric.build().map_err(|e| invalid("--metric", e.to_string()))?;
+        metric.build().map_err(|e| invalid(Setting::Metric, e.to_string()))?;
         let episodes = self.episodes.unwrap_or_else(|| default_episodes(&env));
         if episodes == 0 {
-            return Err(invalid("--episodes", "must be at least 1"));
+            return Err(invalid(Setting::Episodes, "must be at least 1"));
         }
-        let parameters = task
-            .parameter_bounds()
-            .into_iter()
-            .map(|(name, lower, upper)| Parameter::new(name, lower, upper))
-            .collect();
-        let space = Space::new(parameters).map_err(|e| invalid("--env", e.to_string()))?;
-        let mut optimizer = OptimizerConfig::new(space);
+        let mut optimizer = OptimizerConfig::new(task.space().clone());
         optimizer.direction = Direction::Maximize;
         optimizer.initial_points = self.initial_points.unwrap_or(10);
         if let Some(candidates) = self.candidates {
             optimizer.candidates = candidates;
         }
         optimizer.seed = self.seed.unwrap_or(0);
-        optimizer.validate().map_err(|e| invalid("--candidates", e.to_string()))?;
+        optimizer.validate().map_err(|e| invalid(Setting::Candidates, e.to_string()))?;
         let mut proposal = ProposalConfig::default();
         if let Some(variance) = self.sigma_pref {
             proposal = ProposalConfig::builder()
                 .preference_variance(variance)
                 .build()
-                .map_err(|e| invalid("--sigma-pref", e.to_string()))?;
+                .map_err(|e| invalid(Setting::SigmaPref, e.to_string()))?;
         }
         let spec = SessionSpec {
             env,
             episodes,
-            session: SessionConfig { optimizer, mode, metric, proposal },
+            session: SessionConfig { proposal, ..SessionConfig::new(optimizer, mode, metric) },
         };
         InteractiveOptimizer::new(spec.session.clone())
-            .map_err(|e| invalid("(session settings)", e.to_string()))?;
+            .map_err(|e| invalid(Setting::Mode, e.to_string()))?;
         Ok(spec)
     }
 
     /// When resuming `stored` (from `path`): every setting given must equal the stored one.
     pub fn check_against(&self, stored: &SessionSpec, path: &Path) -> Result<()> {
-        let mismatch = |flag: &'static str, stored: String, given: String| {
-            Err(Error::ConfigMismatch { path: path.to_path_buf(), flag, stored, given })
+        let mismatch = |setting: Setting, stored: String, given: String| {
+            Err(Error::ConfigMismatch { path: path.to_path_buf(), setting, stored, given })
         };
         let config = &stored.session;
         if let Some(env) = &self.env {
             if *env != stored.env {
-                return mismatch("--env", stored.env.clone(), env.clone());
+                return mismatch(Setting::Env, stored.env.clone(), env.clone());
             }
         }
         if let Some(mode) = self.mode {
             if mode != config.mode {
-                return mismatch("--mode", config.mode.to_string(), mode.to_string());
+                return mismatch(Setting::Mode, config.mode.to_string(), mode.to_string());
             }
         }
         if let Some(metric) = &self.metric {
             if *metric != config.metric {
-                return mismatch("--metric", format!("{:?}", config.metric), format!("{metric:?}"));
+                return mismatch(Setting::Metric, describe(&config.metric), describe(metric));
             }
         }
         if let Some(episodes) = self.episodes {
             if episodes != stored.episodes {
-                return mismatch("--episodes", stored.episodes.to_string(), episodes.to_string());
+                return mismatch(
+                    Setting::Episodes,
+                    stored.episodes.to_string(),
+                    episodes.to_string(),
+                );
             }
         }
         let optimizer = &config.optimizer;
         if let Some(n) = self.initial_points {
             if n != optimizer.initial_points {
-                return mismatch("--init", optimizer.initial_points.to_string(), n.to_string());
+                return mismatch(
+                    Setting::InitialPoints,
+                    optimizer.initial_points.to_string(),
+                    n.to_string(),
+                );
             }
         }
         if let Some(n) = self.candidates {
             if n != optimizer.candidates {
-                return mismatch("--candidates", optimizer.candidates.to_string(), n.to_string());
+                return mismatch(
+                    Setting::Candidates,
+                    optimizer.candidates.to_string(),
+                    n.to_string(),
+                );
             }
         }
         if let Some(seed) = self.seed {
             if seed != optimizer.seed {
-                return mismatch("--seed", optimizer.seed.to_string(), seed.to_string());
+                return mismatch(Setting::Seed, optimizer.seed.to_string(), seed.to_string());
             }
         }
         if let Some(variance) = self.sigma_pref {
             let stored_variance = config.proposal.preference_variance();
             if variance.to_bits() != stored_variance.to_bits() {
-                return mismatch("--sigma-pref", stored_variance.to_string(), variance.to_string());
+                return mismatch(
+                    Setting::SigmaPref,
+                    stored_variance.to_string(),
+                    variance.to_string(),
+                );
             }
         }
         Ok(())
+    }
+}
+
+/// A metric as a person writes it: `regular every 5`, `random epsilon 0.9`,
+/// `improvement window 10 threshold 0.001`.
+fn describe(metric: &MetricConfig) -> String {
+    match metric {
+        MetricConfig::Random { epsilon } => format!("random epsilon {epsilon}"),
+        MetricConfig::Regular { every } => format!("regular every {every}"),
+        MetricConfig::Improvement { window, threshold } => {
+            format!("improvement window {window} threshold {threshold}")
+        }
     }
 }
 
@@ -197,24 +214,26 @@ mod tests {
     }
 
     #[test]
-    fn bad_settings_name_their_flag() {
+    fn bad_settings_name_their_setting() {
         let cases = [
-            (SpecRequest { env: Some("pong".into()), ..Default::default() }, "--env"),
-            (SpecRequest { mode: Some(Mode::Baseline), ..Default::default() }, "--mode"),
-            (SpecRequest { episodes: Some(0), ..Default::default() }, "--episodes"),
-            (SpecRequest { candidates: Some(0), ..Default::default() }, "--candidates"),
-            (SpecRequest { sigma_pref: Some(-1.0), ..Default::default() }, "--sigma-pref"),
+            (SpecRequest { env: Some("pong".into()), ..Default::default() }, Setting::Env),
+            (SpecRequest { mode: Some(Mode::Baseline), ..Default::default() }, Setting::Mode),
+            (SpecRequest { episodes: Some(0), ..Default::default() }, Setting::Episodes),
+            (SpecRequest { candidates: Some(0), ..Default::default() }, Setting::Candidates),
+            (SpecRequest { sigma_pref: Some(-1.0), ..Default::default() }, Setting::SigmaPref),
             (
                 SpecRequest {
                     metric: Some(MetricConfig::Regular { every: 0 }),
                     ..Default::default()
                 },
-                "--metric",
+                Setting::Metric,
             ),
         ];
-        for (request, flag) in cases {
-            let message = request.build().unwrap_err().to_string();
-            assert!(message.contains(flag), "{message}");
+        for (request, setting) in cases {
+            let error = request.build().unwrap_err();
+            assert_eq!(error.setting(), Some(setting), "{error}");
+            let message = error.to_string();
+            assert!(message.contains(&format!("invalid {setting}")), "{message}");
         }
     }
 
@@ -227,7 +246,7 @@ mod tests {
         same.check_against(&stored, path).unwrap();
         let other = SpecRequest { env: Some("panda".into()), ..Default::default() };
         let message = other.check_against(&stored, path).unwrap_err().to_string();
-        assert!(message.contains("--env cartpole, not panda"), "{message}");
+        assert!(message.contains("env cartpole, not panda"), "{message}");
     }
 
     /// Seeds differ across episodes and sessions and are reproducible.

@@ -73,7 +73,7 @@ impl SqliteStore {
     pub fn create(path: &Path, spec: &SessionSpec) -> Result<Self> {
         if path.exists() {
             return Err(Error::InvalidConfig {
-                flag: "--session",
+                setting: crate::error::Setting::Session,
                 reason: format!("{} exists; open it instead of creating it", path.display()),
             });
         }

@@ -132,7 +132,7 @@ fn exposed_hosts_need_a_token() {
     let mut options = ServeOptions::new(temp_session("host"), small_request(6));
     options.host = "0.0.0.0".into();
     let message = Server::start(options.clone()).err().unwrap().to_string();
-    assert!(message.contains("--token"), "{message}");
+    assert!(message.contains("give a token"), "{message}");
     options.token = Some("short".into());
     let message = Server::start(options).err().unwrap().to_string();
     assert!(message.contains("at least 8 characters"), "{message}");
@@ -185,7 +185,7 @@ fn a_restarted_server_resumes_exactly() {
     let mut other = small_request(12);
     other.seed = Some(6);
     let message = Server::start(ServeOptions::new(path.clone(), other)).err().unwrap().to_string();
-    assert!(message.contains("--seed 5, not 6"), "{message}");
+    assert!(message.contains("seed 5, not 6"), "{message}");
     let server = Server::start(ServeOptions::new(path, ibo_web::SpecRequest::default())).unwrap();
     assert!(matches!(server.restored(), ibo_web::Restored::Snapshot { .. }));
     let after = wait_for_query(server.address());

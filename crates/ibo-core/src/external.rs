@@ -1,6 +1,6 @@
 //! An objective function run as an external command that speaks JSON lines.
 //!
-//! `ibo optimize --objective-cmd CMD` starts `sh -c CMD` once, with piped stdin and stdout. For
+//! [`ExternalObjective::spawn`] (`ibo optimize --objective-cmd CMD`) starts `sh -c CMD` once, with piped stdin and stdout. For
 //! each evaluation `ibo` writes one request line, a JSON object such as
 //! `{"x": [0.5, 1.25], "iteration": 3}` (`x` in user units, length = number of parameters; more
 //! fields may appear, so read it as an object and ignore what you do not know), and reads one
@@ -30,7 +30,7 @@ use std::sync::{Arc, Mutex};
 use std::thread::{self, JoinHandle};
 use std::time::{Duration, Instant};
 
-use anyhow::{bail, Context};
+use crate::objective::{EvalContext, Objective, ObjectiveError};
 use serde_json::{Map, Value};
 
 /// How many of the command's last stderr lines are kept for error messages.
@@ -65,6 +65,12 @@ pub enum ExternalError {
     NonFinite(f64),
     /// Writing the request or reading the answer failed at the operating-system level.
     Io(String),
+    /// The command could not be started, or a setting of [`ExternalObjective::spawn`] is
+    /// invalid; the message says which.
+    Start(String),
+    /// After its input was closed, the command ended unsuccessfully (`status`) or did not exit
+    /// within the grace period (`status` is `None`; it was killed).
+    Close { command: String, status: Option<ExitStatus>, stderr_tail: Vec<String> },
 }
 
 impl ExternalError {
@@ -120,7 +126,7 @@ impl fmt::Display for ExternalError {
             ExternalError::Timeout { seconds } => write!(
                 f,
                 "the objective command did not answer within {seconds} s and was stopped; raise \
-                 --objective-timeout, or check that it flushes stdout after each answer line \
+                 its timeout (`ibo optimize --objective-timeout`), or check that it flushes stdout after each answer line \
                  (in Python: print(..., flush=True))"
             ),
             ExternalError::Garbage { line, reason } => write!(
@@ -144,6 +150,19 @@ impl fmt::Display for ExternalError {
                 f,
                 "could not exchange a request with the objective command: {message}; check that \
                  it keeps running and reads one request line at a time from stdin"
+            ),
+            ExternalError::Start(message) => f.write_str(message),
+            ExternalError::Close { command, status: Some(status), stderr_tail } => write!(
+                f,
+                "the objective command `{command}` ended with {status} after its input was \
+                 closed; its last stderr lines were:\n    {}",
+                stderr_tail.join("\n    ")
+            ),
+            ExternalError::Close { command, status: None, .. } => write!(
+                f,
+                "the objective command `{command}` did not exit within {} s after its input was \
+                 closed and was killed; make it exit when stdin reaches end of file",
+                EXIT_GRACE.as_secs()
             ),
         }
     }
@@ -187,12 +206,13 @@ impl ExternalObjective {
     ///
     /// Starting succeeds even if the shell cannot find the program; that shows at the first
     /// [`evaluate`](Self::evaluate) as [`ExternalError::Exited`] with status 127.
-    pub fn spawn(command: &str, timeout: Duration) -> anyhow::Result<Self> {
+    pub fn spawn(command: &str, timeout: Duration) -> Result<Self, ExternalError> {
+        let start = |message: &str| ExternalError::Start(message.to_string());
         if command.trim().is_empty() {
-            bail!("the objective command is empty; pass a shell command to --objective-cmd");
+            return Err(start("the objective command is empty; give a shell command to run"));
         }
         if timeout.is_zero() {
-            bail!("the objective timeout must be positive; pass --objective-timeout 30 or similar");
+            return Err(start("the objective's timeout must be positive, e.g. 30 seconds"));
         }
         let mut shell = Command::new("sh");
         shell.arg("-c").arg(command).stdin(Stdio::piped()).stdout(Stdio::piped());
@@ -202,30 +222,31 @@ impl ExternalObjective {
             use std::os::unix::process::CommandExt;
             shell.process_group(0);
         }
-        let mut child = shell.spawn().with_context(|| {
-            format!(
-                "could not start the objective command `sh -c {command}`; check that sh is on PATH"
-            )
+        let mut child = shell.spawn().map_err(|error| {
+            ExternalError::Start(format!(
+                "could not start the objective command `sh -c {command}` ({error}); check that \
+                 sh is on PATH"
+            ))
         })?;
         let (Some(stdin), Some(stdout), Some(stderr)) =
             (child.stdin.take(), child.stdout.take(), child.stderr.take())
         else {
             let _ = child.kill();
             let _ = child.wait();
-            bail!("the objective command started without the requested pipes");
+            return Err(start("the objective command started without the requested pipes"));
         };
 
         let (sender, answers) = mpsc::channel();
         thread::Builder::new()
             .name("objective-stdout".into())
             .spawn(move || read_stdout(stdout, sender))
-            .context("could not start the thread that reads the objective's stdout")?;
+            .map_err(|_| start("could not start the thread that reads the objective's stdout"))?;
         let stderr_tail = Arc::new(Mutex::new(VecDeque::with_capacity(STDERR_TAIL_LINES)));
         let tail = Arc::clone(&stderr_tail);
         let stderr_thread = thread::Builder::new()
             .name("objective-stderr".into())
             .spawn(move || read_stderr(stderr, tail))
-            .context("could not start the thread that reads the objective's stderr")?;
+            .map_err(|_| start("could not start the thread that reads the objective's stderr"))?;
 
         Ok(Self {
             command: command.to_string(),
@@ -279,7 +300,11 @@ impl ExternalObjective {
     /// If it exits unsuccessfully, or does not exit in time (it is then killed). Closing an
     /// objective that already failed with an error that ended it returns `Ok(())`, since that
     /// error was already reported.
-    pub fn close(mut self) -> anyhow::Result<()> {
+    pub fn close(mut self) -> Result<(), ExternalError> {
+        self.finish_command()
+    }
+
+    fn finish_command(&mut self) -> Result<(), ExternalError> {
         if self.reaped {
             return Ok(());
         }
@@ -287,19 +312,18 @@ impl ExternalObjective {
             Some(status) if status.success() => Ok(()),
             Some(status) => {
                 self.wait_for_stderr();
-                bail!(
-                    "the objective command `{}` ended with {status} after its input was closed; \
-                     its last stderr lines were:\n    {}",
-                    self.command,
-                    self.stderr_tail().join("\n    ")
-                )
+                let stderr_tail = self.stderr_tail();
+                Err(ExternalError::Close {
+                    command: self.command.clone(),
+                    status: Some(status),
+                    stderr_tail,
+                })
             }
-            None => bail!(
-                "the objective command `{}` did not exit within {} s after its input was closed \
-                 and was killed; make it exit when stdin reaches end of file",
-                self.command,
-                EXIT_GRACE.as_secs()
-            ),
+            None => Err(ExternalError::Close {
+                command: self.command.clone(),
+                status: None,
+                stderr_tail: self.stderr_tail(),
+            }),
         }
     }
 
@@ -406,14 +430,12 @@ impl ExternalObjective {
     fn kill(&mut self) {
         #[cfg(unix)]
         {
-            // The shell leads its own process group (see `spawn`), so -pid names that group.
-            let _ = Command::new("sh")
-                .arg("-c")
-                .arg(format!("kill -KILL -{} 2>/dev/null", self.child.id()))
-                .stdin(Stdio::null())
-                .stdout(Stdio::null())
-                .stderr(Stdio::null())
-                .status();
+            // The shell leads its own process group (see `spawn`), whose id is its pid.
+            let group =
+                i32::try_from(self.child.id()).ok().and_then(rustix::process::Pid::from_raw);
+            if let Some(group) = group {
+                let _ = rustix::process::kill_process_group(group, rustix::process::Signal::KILL);
+            }
         }
         let _ = self.child.kill();
         let _ = self.child.wait();
@@ -433,6 +455,32 @@ impl ExternalObjective {
                 }
             }
         }
+    }
+}
+
+/// The request carries `"iteration"`, the 1-based evaluation number (`context.episode + 1`).
+/// [`ExternalError::Reported`] and [`ExternalError::NonFinite`] are errors of the point; every
+/// other error is fatal.
+impl Objective for ExternalObjective {
+    fn evaluate(&mut self, x: &[f64], context: &EvalContext) -> Result<f64, ObjectiveError> {
+        let mut extra = Map::new();
+        extra.insert("iteration".into(), Value::from(context.episode + 1));
+        ExternalObjective::evaluate(self, x, &extra).map_err(|error| {
+            if error.ends_objective() {
+                ObjectiveError::fatal(error)
+            } else {
+                ObjectiveError::point(error)
+            }
+        })
+    }
+
+    fn describe(&self) -> String {
+        "the objective command".into()
+    }
+
+    /// [`ExternalObjective::close`]: closes stdin and checks the exit status.
+    fn finish(&mut self) -> Result<(), ObjectiveError> {
+        self.finish_command().map_err(ObjectiveError::fatal)
     }
 }
 

@@ -1,0 +1,145 @@
+//! Argument groups that `ibo optimize` and `ibo serve` share: the interaction metric and the
+//! proposal, and the ROS2 environment. Values left unset are the defaults (optimize) or, when
+//! a session file is resumed, the stored ones (serve). Every value given is checked, with its
+//! flag named, whether or not the chosen metric uses it.
+
+use crate::choices::{Choice, MetricArg, TaskArg};
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use ibo_core::Space;
+use ibo_interactive::{MetricConfig, ProposalConfig};
+use std::time::Duration;
+
+/// When to ask the decision maker, and how a preference narrows the proposal.
+#[derive(Args, Debug, Clone, Default)]
+pub struct MetricArgs {
+    /// Interaction metric: random | regular (default) | improvement.
+    #[arg(long, value_parser = Choice::<MetricArg>::new("metric"))]
+    pub metric: Option<MetricArg>,
+    /// Random metric: ask when a uniform draw exceeds epsilon, in [0, 1] (default 0.9).
+    #[arg(long, allow_negative_numbers = true)]
+    pub epsilon: Option<f64>,
+    /// Regular metric: ask every N episodes, N >= 1 (default 25).
+    #[arg(long)]
+    pub every: Option<usize>,
+    /// Improvement metric: window in episodes, >= 1 (default 10).
+    #[arg(long)]
+    pub window: Option<usize>,
+    /// Improvement metric: ask when the relative improvement per episode falls below this
+    /// (default 1e-3).
+    #[arg(long, allow_negative_numbers = true)]
+    pub threshold: Option<f64>,
+    /// sigma_pref of eq. 9: variance of a preferred dimension in unit-cube units, > 0
+    /// (default 0.01, a standard deviation of a tenth of the range).
+    #[arg(long, allow_negative_numbers = true)]
+    pub sigma_pref: Option<f64>,
+}
+
+impl MetricArgs {
+    /// The metric, `None` when no metric flag is given. Checks every given value.
+    pub fn metric(&self) -> Result<Option<MetricConfig>> {
+        let improvement = MetricConfig::improvement();
+        let (default_window, default_threshold) = match improvement {
+            MetricConfig::Improvement { window, threshold } => (window, threshold),
+            _ => unreachable!("the improvement metric's defaults"),
+        };
+        if let Some(epsilon) = self.epsilon {
+            MetricConfig::Random { epsilon }.build().context("--epsilon")?;
+        }
+        if let Some(every) = self.every {
+            MetricConfig::Regular { every }.build().context("--every")?;
+        }
+        if let Some(window) = self.window {
+            MetricConfig::Improvement { window, threshold: default_threshold }
+                .build()
+                .context("--window")?;
+        }
+        if let Some(threshold) = self.threshold {
+            MetricConfig::Improvement { window: default_window, threshold }
+                .build()
+                .context("--threshold")?;
+        }
+        let given = self.metric.is_some()
+            || self.epsilon.is_some()
+            || self.every.is_some()
+            || self.window.is_some()
+            || self.threshold.is_some();
+        if !given {
+            return Ok(None);
+        }
+        let metric = match self.metric.unwrap_or(MetricArg::Regular).defaults() {
+            MetricConfig::Random { epsilon } => {
+                MetricConfig::Random { epsilon: self.epsilon.unwrap_or(epsilon) }
+            }
+            MetricConfig::Regular { every } => {
+                MetricConfig::Regular { every: self.every.unwrap_or(every) }
+            }
+            MetricConfig::Improvement { window, threshold } => MetricConfig::Improvement {
+                window: self.window.unwrap_or(window),
+                threshold: self.threshold.unwrap_or(threshold),
+            },
+        };
+        Ok(Some(metric))
+    }
+
+    /// The proposal with `--sigma-pref`, `None` when it is not given.
+    pub fn proposal(&self) -> Result<Option<ProposalConfig>> {
+        self.sigma_pref
+            .map(|variance| {
+                ProposalConfig::builder()
+                    .preference_variance(variance)
+                    .build()
+                    .context("--sigma-pref")
+            })
+            .transpose()
+    }
+}
+
+/// The environment node over ROS2 topics (`--env ros2`).
+#[derive(Args, Debug, Clone)]
+pub struct Ros2EnvArgs {
+    /// With --env ros2: namespace of the topics.
+    #[arg(long, default_value = "/ibo")]
+    pub namespace: String,
+    /// With --env ros2: seconds to wait for each episode's return.
+    #[arg(long, default_value_t = 60.0)]
+    pub episode_timeout: f64,
+    /// With --env ros2: seconds without a reply after which the parameters are sent again.
+    #[arg(long, default_value_t = 5.0)]
+    pub resend_interval: f64,
+    /// With --env ros2: the remote environment's task (cartpole | reacher | panda), which
+    /// gives the bounds, the parameter names, the simulated DM's reference and what the page
+    /// draws. Otherwise give --bounds (ibo optimize only).
+    #[arg(long, value_parser = Choice::<TaskArg>::new("task"))]
+    pub ros2_task: Option<TaskArg>,
+}
+
+/// `value` seconds as a duration: positive, finite and representable, else an error naming
+/// `flag`.
+pub fn positive_seconds(value: f64, flag: &str) -> Result<Duration> {
+    if !(value.is_finite() && value > 0.0) {
+        bail!("{flag} must be a positive number of seconds, got {value}");
+    }
+    Duration::try_from_secs_f64(value)
+        .with_context(|| format!("{flag} {value} is too long a time; give at most a few days"))
+}
+
+impl Ros2EnvArgs {
+    /// The search space (from --ros2-task, or `bounds`) and the task's reference point.
+    pub fn space(&self, bounds: Option<&str>) -> Result<(Space, Option<Vec<f64>>)> {
+        positive_seconds(self.episode_timeout, "--episode-timeout")?;
+        positive_seconds(self.resend_interval, "--resend-interval")?;
+        match (self.ros2_task, bounds) {
+            (Some(_), Some(_)) => bail!("give either --ros2-task or --bounds, not both"),
+            (Some(task), None) => {
+                let task = ibo_envs::TaskName::from(task).task();
+                Ok((task.space().clone(), Some(task.x_ref().to_vec())))
+            }
+            (None, Some(text)) => Ok((Space::parse_bounds(text)?, None)),
+            (None, None) => bail!(
+                "--env ros2 needs the remote environment's bounds: --ros2-task NAME \
+                 (cartpole, reacher, panda) or --bounds \"lo:hi,lo:hi,...\""
+            ),
+        }
+    }
+}

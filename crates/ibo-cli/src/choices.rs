@@ -1,0 +1,244 @@
+//! The CLI's fixed choices as clap `ValueEnum`s, mapped to the libraries' enums, and the one
+//! parser that reads them with the project's message ("unknown kernel 'cosine'; choose one
+//! of: ...") while `--help` lists the possible values.
+
+use clap::builder::{PossibleValue, TypedValueParser};
+use clap::error::ErrorKind;
+use clap::ValueEnum;
+use ibo_core::{Acquisition, Kernel};
+use ibo_envs::TaskName;
+use ibo_interactive::{MetricConfig, Mode};
+use std::ffi::OsStr;
+use std::marker::PhantomData;
+
+/// Parses a [`ValueEnum`] (exact spelling, case ignored) and names the flag and the choices in
+/// its error.
+#[derive(Clone)]
+pub struct Choice<E> {
+    kind: &'static str,
+    choices: PhantomData<E>,
+}
+
+impl<E> Choice<E> {
+    /// A parser for a `kind` ("kernel", "mode", ...).
+    pub fn new(kind: &'static str) -> Self {
+        Self { kind, choices: PhantomData }
+    }
+}
+
+fn names<E: ValueEnum>() -> String {
+    let names: Vec<String> = E::value_variants()
+        .iter()
+        .filter_map(|v| v.to_possible_value())
+        .map(|p| p.get_name().to_string())
+        .collect();
+    names.join(", ")
+}
+
+impl<E: ValueEnum + Clone + Send + Sync + 'static> TypedValueParser for Choice<E> {
+    type Value = E;
+
+    fn parse_ref(
+        &self,
+        command: &clap::Command,
+        arg: Option<&clap::Arg>,
+        value: &OsStr,
+    ) -> Result<E, clap::Error> {
+        let text = value.to_string_lossy();
+        E::from_str(&text, true).map_err(|_| {
+            let flag = arg.and_then(|a| a.get_long()).map(|l| format!("--{l}")).unwrap_or_default();
+            let message = format!(
+                "invalid value for {flag}: unknown {} '{text}'; choose one of: {}\n",
+                self.kind,
+                names::<E>()
+            );
+            clap::Error::raw(ErrorKind::InvalidValue, message).with_cmd(command)
+        })
+    }
+
+    fn possible_values(&self) -> Option<Box<dyn Iterator<Item = PossibleValue> + '_>> {
+        Some(Box::new(E::value_variants().iter().filter_map(|v| v.to_possible_value())))
+    }
+}
+
+/// `--kernel`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum KernelArg {
+    /// Matern 1/2.
+    Matern12,
+    /// Matern 3/2 (the paper's).
+    Matern32,
+    /// Matern 5/2.
+    Matern52,
+    /// Squared exponential.
+    Se,
+}
+
+impl From<KernelArg> for Kernel {
+    fn from(kernel: KernelArg) -> Self {
+        match kernel {
+            KernelArg::Matern12 => Kernel::Matern12,
+            KernelArg::Matern32 => Kernel::Matern32,
+            KernelArg::Matern52 => Kernel::Matern52,
+            KernelArg::Se => Kernel::SquaredExponential,
+        }
+    }
+}
+
+/// `--acquisition`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum AcquisitionArg {
+    /// Expected improvement (eq. 5).
+    Ei,
+    /// Log of expected improvement (the default).
+    LogEi,
+    /// Probability of improvement (eq. 6).
+    Pi,
+    /// Upper confidence bound (eq. 7).
+    Ucb,
+}
+
+impl AcquisitionArg {
+    /// The acquisition with margin `kappa` (EI, log-EI, PI) or weight `lambda` (UCB),
+    /// validated.
+    pub fn build(self, kappa: f64, lambda: f64) -> ibo_core::Result<Acquisition> {
+        let acquisition = match self {
+            Self::Ei => Acquisition::Ei { kappa },
+            Self::LogEi => Acquisition::LogEi { kappa },
+            Self::Pi => Acquisition::Pi { kappa },
+            Self::Ucb => Acquisition::Ucb { lambda },
+        };
+        acquisition.validate()?;
+        Ok(acquisition)
+    }
+}
+
+/// `--mode`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ModeArg {
+    /// Plain BO, never asks.
+    Baseline,
+    /// The DM marks preferred parameters (eq. 9).
+    Preference,
+    /// The DM moves parameters (eq. 8).
+    Shaping,
+    /// Both.
+    Mixture,
+}
+
+impl From<ModeArg> for Mode {
+    fn from(mode: ModeArg) -> Self {
+        match mode {
+            ModeArg::Baseline => Mode::Baseline,
+            ModeArg::Preference => Mode::Preference,
+            ModeArg::Shaping => Mode::Shaping,
+            ModeArg::Mixture => Mode::Mixture,
+        }
+    }
+}
+
+/// `--metric`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum MetricArg {
+    /// Ask when a uniform draw exceeds epsilon.
+    Random,
+    /// Ask every N episodes.
+    Regular,
+    /// Ask when the best value stops improving.
+    Improvement,
+}
+
+impl MetricArg {
+    /// The metric at its defaults.
+    pub fn defaults(self) -> MetricConfig {
+        match self {
+            Self::Random => MetricConfig::random(),
+            Self::Regular => MetricConfig::regular(),
+            Self::Improvement => MetricConfig::improvement(),
+        }
+    }
+}
+
+/// `--dm`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum DmArg {
+    /// The simulated decision maker (reproducible).
+    Simulated,
+    /// A decision maker on ROS2 topics (NS/dm/query, NS/dm/answer).
+    Ros2,
+}
+
+/// `--env`: a shipped task on the local simulator, or an environment node over ROS2.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum EnvArg {
+    /// CartPole-v1.
+    Cartpole,
+    /// Reacher hard.
+    Reacher,
+    /// Planar Panda reach.
+    Panda,
+    /// An environment node over ROS2 topics (needs --ros2-task or --bounds).
+    Ros2,
+}
+
+impl EnvArg {
+    /// The local task, `None` for ROS2.
+    pub fn task(self) -> Option<TaskName> {
+        match self {
+            Self::Cartpole => Some(TaskName::Cartpole),
+            Self::Reacher => Some(TaskName::Reacher),
+            Self::Panda => Some(TaskName::Panda),
+            Self::Ros2 => None,
+        }
+    }
+}
+
+/// `--ros2-task`, `ibo env NAME`, `ibo ros2 env --env`: a shipped task.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum TaskArg {
+    /// CartPole-v1.
+    Cartpole,
+    /// Reacher hard.
+    Reacher,
+    /// Planar Panda reach.
+    Panda,
+}
+
+impl From<TaskArg> for TaskName {
+    fn from(task: TaskArg) -> Self {
+        match task {
+            TaskArg::Cartpole => TaskName::Cartpole,
+            TaskArg::Reacher => TaskName::Reacher,
+            TaskArg::Panda => TaskName::Panda,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The CLI's names are the libraries' names (`Kernel`'s and `Mode`'s own parsers accept
+    /// every one and map it to the same value).
+    #[test]
+    fn names_agree_with_the_libraries() {
+        for kernel in KernelArg::value_variants() {
+            let name = kernel.to_possible_value().unwrap().get_name().to_string();
+            assert_eq!(name.parse::<Kernel>().unwrap(), Kernel::from(*kernel), "{name}");
+        }
+        for mode in ModeArg::value_variants() {
+            let name = mode.to_possible_value().unwrap().get_name().to_string();
+            assert_eq!(name.parse::<Mode>().unwrap(), Mode::from(*mode), "{name}");
+        }
+        for task in TaskArg::value_variants() {
+            let name = task.to_possible_value().unwrap().get_name().to_string();
+            assert_eq!(name.parse::<TaskName>().unwrap(), TaskName::from(*task), "{name}");
+        }
+        let log_ei = AcquisitionArg::LogEi.to_possible_value().unwrap();
+        assert_eq!(log_ei.get_name(), "log-ei");
+        assert_eq!(
+            AcquisitionArg::LogEi.build(0.0, 2.0).unwrap(),
+            Acquisition::from_name("log-ei", 0.0, 2.0).unwrap()
+        );
+    }
+}

@@ -1,0 +1,174 @@
+//! "Evaluate θ": the one interface every source of returns implements.
+//!
+//! A benchmark function, a task on a local simulator, an external command speaking JSON lines
+//! ([`crate::external`]), an environment node over ROS2 topics and a Python callable are all an
+//! [`Objective`]: given a point in user units and the [`EvalContext`] of the episode, it returns
+//! the value in its own sign, or an [`ObjectiveError`] that keeps its cause. The run loop
+//! (`ibo_interactive::run`) is the only caller in the project's front ends.
+//!
+//! ```
+//! use ibo_core::objective::{EvalContext, Objective};
+//! let mut sphere = |x: &[f64]| -> f64 { x.iter().map(|v| v * v).sum() };
+//! let context = EvalContext { episode: 0, seed: 7 };
+//! assert_eq!(sphere.evaluate(&[3.0, 4.0], &context).unwrap(), 25.0);
+//! ```
+
+use crate::functions::TestFunction;
+use crate::rng::Rng;
+use std::fmt;
+
+/// Stream tag mixed into a run's seed for the per-episode evaluation seeds, so that they never
+/// share draws with the optimizer or the metric.
+pub const EVALUATION_STREAM: u64 = 0x4556_414c; // "EVAL"
+
+/// The evaluation seed of episode `episode` (0-based) in a run seeded with `run_seed` (the
+/// optimizer's seed): a stochastic environment draws the episode's start state from it. The
+/// experiment runner, the web session and `ibo optimize` all use this one function, so the same
+/// run seed gives the same episodes in every front end.
+pub fn evaluation_seed(run_seed: u64, episode: usize) -> u64 {
+    Rng::stream(run_seed ^ EVALUATION_STREAM, episode as u64).next_u64()
+}
+
+/// What an objective knows about the evaluation it is asked for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct EvalContext {
+    /// 0-based episode index in the run.
+    pub episode: usize,
+    /// The episode's seed ([`evaluation_seed`]); a deterministic objective ignores it.
+    pub seed: u64,
+}
+
+/// Why an evaluation failed. It keeps its cause ([`std::error::Error::source`]), whose message
+/// it shows, and says whether the objective can still evaluate other points.
+#[derive(Debug)]
+pub struct ObjectiveError {
+    cause: Box<dyn std::error::Error + Send + Sync + 'static>,
+    fatal: bool,
+}
+
+impl ObjectiveError {
+    /// An error that ends the objective (it cannot evaluate further points).
+    pub fn fatal(cause: impl Into<Box<dyn std::error::Error + Send + Sync + 'static>>) -> Self {
+        Self { cause: cause.into(), fatal: true }
+    }
+
+    /// An error about this point only: the objective can still evaluate others.
+    pub fn point(cause: impl Into<Box<dyn std::error::Error + Send + Sync + 'static>>) -> Self {
+        Self { cause: cause.into(), fatal: false }
+    }
+
+    /// Whether the objective is unusable after this error.
+    pub fn is_fatal(&self) -> bool {
+        self.fatal
+    }
+
+    /// The cause, to inspect it (`downcast_ref`).
+    pub fn cause(&self) -> &(dyn std::error::Error + Send + Sync + 'static) {
+        self.cause.as_ref()
+    }
+}
+
+impl fmt::Display for ObjectiveError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        fmt::Display::fmt(&self.cause, f)
+    }
+}
+
+impl std::error::Error for ObjectiveError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        Some(self.cause.as_ref())
+    }
+}
+
+/// J(θ): one evaluation of a point. Implemented by benchmark functions (`Box<dyn
+/// TestFunction>`), closures `FnMut(&[f64]) -> f64`, tasks, the external command and the ROS2
+/// environment.
+pub trait Objective {
+    /// The value at `x` (length `d`, user units), in the objective's own sign. A non-finite
+    /// value is returned as it is; the run loop refuses to record it.
+    fn evaluate(&mut self, x: &[f64], context: &EvalContext) -> Result<f64, ObjectiveError>;
+
+    /// A short description for messages and the page, e.g. "the objective command".
+    fn describe(&self) -> String {
+        "the objective".into()
+    }
+
+    /// Ends the objective once the run is over (an external command is asked to exit and its
+    /// exit status checked). The default does nothing.
+    fn finish(&mut self) -> Result<(), ObjectiveError> {
+        Ok(())
+    }
+}
+
+impl<F: FnMut(&[f64]) -> f64> Objective for F {
+    fn evaluate(&mut self, x: &[f64], _context: &EvalContext) -> Result<f64, ObjectiveError> {
+        Ok(self(x))
+    }
+}
+
+/// A benchmark function as an objective (minimized by its optimizer's direction).
+pub struct FunctionObjective(pub Box<dyn TestFunction>);
+
+impl Objective for FunctionObjective {
+    fn evaluate(&mut self, x: &[f64], _context: &EvalContext) -> Result<f64, ObjectiveError> {
+        if x.len() != self.0.dim() {
+            let error = crate::Error::DimensionMismatch { expected: self.0.dim(), got: x.len() };
+            return Err(ObjectiveError::point(error));
+        }
+        Ok(self.0.value(x))
+    }
+
+    fn describe(&self) -> String {
+        format!("{}-{}", self.0.name(), self.0.dim())
+    }
+}
+
+/// The best-so-far curve of `values` in the direction where larger `sign * y` is better
+/// (`sign` is +1 to maximize, -1 to minimize): entry `i` is the best of `values[..=i]`, in the
+/// values' own sign. The one place the project computes a best-so-far.
+pub fn best_so_far(values: impl IntoIterator<Item = f64>, sign: f64) -> Vec<f64> {
+    let mut best = f64::NEG_INFINITY;
+    values
+        .into_iter()
+        .map(|y| {
+            best = best.max(sign * y);
+            sign * best
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Closed form: the running maximum of 1, 3, 2 is 1, 3, 3; the running minimum (sign -1)
+    /// of 3, 1, 2 is 3, 1, 1.
+    #[test]
+    fn best_so_far_in_both_directions() {
+        assert_eq!(best_so_far([1.0, 3.0, 2.0], 1.0), vec![1.0, 3.0, 3.0]);
+        assert_eq!(best_so_far([3.0, 1.0, 2.0], -1.0), vec![3.0, 1.0, 1.0]);
+        assert!(best_so_far([], 1.0).is_empty());
+    }
+
+    /// The evaluation seeds of the web session and the experiment runner were one formula
+    /// written twice; this pins the values it gave (seed 0, episodes 0 and 1), so resumed
+    /// sessions and stored experiments keep their episodes.
+    #[test]
+    fn evaluation_seed_is_the_stream_of_the_run_seed() {
+        let expected = Rng::stream(EVALUATION_STREAM, 1).next_u64();
+        assert_eq!(evaluation_seed(0, 1), expected);
+        assert_ne!(evaluation_seed(0, 0), evaluation_seed(0, 1));
+        assert_ne!(evaluation_seed(1, 0), evaluation_seed(0, 0));
+    }
+
+    #[test]
+    fn function_objective_checks_the_dimension() {
+        let mut f = FunctionObjective(crate::functions::by_name("branin", None).unwrap());
+        let context = EvalContext { episode: 0, seed: 0 };
+        let error = f.evaluate(&[1.0], &context).unwrap_err();
+        assert!(!error.is_fatal());
+        assert!(error.to_string().contains("2 parameters"), "{error}");
+        let y = f.evaluate(&[std::f64::consts::PI, 2.275], &context).unwrap();
+        assert!((y - 0.397887).abs() < 1e-6, "Branin's minimum 0.397887 (Surjanovic-Bingham)");
+    }
+}

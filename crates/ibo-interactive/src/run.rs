@@ -1,0 +1,277 @@
+//! The run loop: the one place where a step of Algorithm 1 is taken.
+//!
+//! [`run`] drives an [`InteractiveOptimizer`] for a budget of episodes: it starts each episode
+//! (`next_step`), asks the [`DecisionMaker`] when the metric fires, evaluates the point with the
+//! [`Objective`] and tells the value. Front ends do not take steps themselves; they add
+//! [`Observer`]s (progress output, JSON lines, the experiment store, the web driver) that see
+//! each stage and may stop the run (in the style of argmin's `Executor` with observers).
+//!
+//! Failure keeps what was recorded: an objective error, a non-finite value, a DM answer that
+//! the session refuses or an observer error ends the run with a [`RunError`] that keeps its
+//! cause; the open step stays open in the session, so a saved session resumes at that step.
+//!
+//! ```
+//! use ibo_core::{Direction, OptimizerConfig, Space};
+//! use ibo_interactive::run::{run, Observer};
+//! use ibo_interactive::*;
+//! # fn main() -> std::result::Result<(), Box<dyn std::error::Error>> {
+//! let space = Space::from_bounds(&[(-5.0, 5.0), (-5.0, 5.0)])?;
+//! let mut optimizer = OptimizerConfig::new(space.clone());
+//! optimizer.direction = Direction::Minimize;
+//! optimizer.initial_points = 4;
+//! optimizer.candidates = 64;
+//! let config = SessionConfig::new(optimizer, Mode::Mixture, MetricConfig::Regular { every: 5 });
+//! let mut session = InteractiveOptimizer::new(config)?;
+//! let mut dm = SimulatedDecisionMaker::builder(vec![1.0, 1.0]).build(&space)?;
+//! let mut sphere = |x: &[f64]| (x[0] - 1.0).powi(2) + (x[1] - 1.0).powi(2);
+//! let summary = run(&mut session, &mut sphere, &mut dm, 8, &mut [])?;
+//! assert_eq!(summary.episodes, 8);
+//! assert_eq!(session.sources()[5], Source::Dm); // episode 5 asked the DM
+//! # Ok(())
+//! # }
+//! ```
+
+use crate::decision_maker::{DecisionMaker, Query, Reply};
+use crate::error::Error;
+use crate::feedback::Feedback;
+use crate::session::{Episode, InteractiveOptimizer, Source, Step};
+use ibo_core::objective::{evaluation_seed, EvalContext, Objective, ObjectiveError};
+use std::ops::ControlFlow;
+use std::time::Instant;
+
+/// An observer's own failure (e.g. the store could not commit), kept as the run's cause.
+pub type ObserverError = Box<dyn std::error::Error + Send + Sync + 'static>;
+
+/// Whether the run goes on after an observer has seen a stage.
+pub type Flow = ControlFlow<()>;
+
+/// Sees each stage of the run; every method has a default that does nothing and goes on.
+/// Returning `Flow::Break(())` stops the run after the stage (the session keeps what it has);
+/// an error ends it with [`RunError::Observer`].
+pub trait Observer {
+    /// An episode is about to start (no step of it is open yet, or one was restored open).
+    fn starting(&mut self, _session: &InteractiveOptimizer) -> Result<Flow, ObserverError> {
+        Ok(Flow::Continue(()))
+    }
+
+    /// The DM is about to be shown `query`.
+    fn querying(
+        &mut self,
+        _session: &InteractiveOptimizer,
+        _query: &Query,
+    ) -> Result<(), ObserverError> {
+        Ok(())
+    }
+
+    /// The session accepted the DM's `feedback` for `episode` (a skip included); the session's
+    /// state now holds it. Called before the point it produced is evaluated, so a store can
+    /// make the answer durable first.
+    fn answered(
+        &mut self,
+        _session: &InteractiveOptimizer,
+        _episode: usize,
+        _feedback: &Feedback,
+    ) -> Result<(), ObserverError> {
+        Ok(())
+    }
+
+    /// `x` from `source` is about to be evaluated.
+    fn evaluating(
+        &mut self,
+        _session: &InteractiveOptimizer,
+        _x: &[f64],
+        _source: Source,
+    ) -> Result<(), ObserverError> {
+        Ok(())
+    }
+
+    /// `episode` was evaluated and told; the session's state includes it.
+    fn episode(
+        &mut self,
+        _session: &InteractiveOptimizer,
+        _episode: &Episode,
+    ) -> Result<Flow, ObserverError> {
+        Ok(Flow::Continue(()))
+    }
+}
+
+/// Why a run ended early. The session keeps every told episode and its open step.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// The objective failed at `x`; `source` is its error.
+    #[error("evaluation {} of {objective}", episode + 1)]
+    Objective {
+        /// 0-based episode index (the message counts from 1).
+        episode: usize,
+        /// The objective's description.
+        objective: String,
+        /// The point it was asked for.
+        x: Vec<f64>,
+        /// What went wrong.
+        #[source]
+        source: ObjectiveError,
+    },
+    /// The objective returned a value that is not a finite number.
+    #[error(
+        "evaluation {} of {objective} returned {y}, which is not a finite number; return a \
+         finite value, or an error for a point that cannot be evaluated",
+        episode + 1
+    )]
+    NonFinite {
+        /// 0-based episode index.
+        episode: usize,
+        /// The objective's description.
+        objective: String,
+        /// The value.
+        y: f64,
+    },
+    /// The session refused a call (an invalid DM answer, a numerical failure of the ask).
+    #[error(transparent)]
+    Session(#[from] Error),
+    /// An observer failed (e.g. the store could not commit).
+    #[error("{stage}")]
+    Observer {
+        /// The stage it failed at.
+        stage: &'static str,
+        /// Its error.
+        #[source]
+        source: ObserverError,
+    },
+    /// `InteractiveOptimizer::run_episode` was stopped by the decision maker.
+    #[error("the decision maker stopped the run with the query still open")]
+    Stopped,
+}
+
+/// What a [`run`] did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunSummary {
+    /// Episodes completed by this call.
+    pub episodes: usize,
+    /// Whether an observer or the DM stopped the run before the budget.
+    pub stopped: bool,
+}
+
+fn observed<T>(stage: &'static str, result: Result<T, ObserverError>) -> Result<T, RunError> {
+    result.map_err(|source| RunError::Observer { stage, source })
+}
+
+/// Runs episodes until the session has completed `budget` (counting episodes completed before,
+/// so a resumed session runs only what is left), an observer stops it, or something fails.
+pub fn run(
+    session: &mut InteractiveOptimizer,
+    objective: &mut dyn Objective,
+    dm: &mut dyn DecisionMaker,
+    budget: usize,
+    observers: &mut [&mut dyn Observer],
+) -> Result<RunSummary, RunError> {
+    let mut episodes = 0;
+    while session.episode() < budget {
+        for observer in observers.iter_mut() {
+            if observed("observer", observer.starting(session))?.is_break() {
+                return Ok(RunSummary { episodes, stopped: true });
+            }
+        }
+        match step(session, objective, dm, observers)? {
+            Outcome::Stopped => return Ok(RunSummary { episodes, stopped: true }),
+            Outcome::Done { stop, .. } => {
+                episodes += 1;
+                if stop {
+                    return Ok(RunSummary { episodes, stopped: session.episode() < budget });
+                }
+            }
+        }
+    }
+    Ok(RunSummary { episodes, stopped: false })
+}
+
+/// How one episode ended.
+enum Outcome {
+    /// The DM stopped with the query open.
+    Stopped,
+    /// The episode was told; `stop` if an observer asked to stop after it.
+    Done { episode: Episode, stop: bool },
+}
+
+/// One episode of Algorithm 1. Returns `None` when the DM stopped with the query open.
+///
+/// 1. `next_step()`: a design point, a BO point, or a query (the metric decided).
+/// 2. After a query: the DM's reply, validated by the session (`answer`); a refused answer is
+///    given back to the DM ([`DecisionMaker::refused`]), which may answer again. A skip runs
+///    this episode's BO step.
+/// 3. The objective's value at the point, with the episode's [`EvalContext`], then `tell`.
+pub fn run_episode(
+    session: &mut InteractiveOptimizer,
+    objective: &mut dyn Objective,
+    dm: &mut dyn DecisionMaker,
+    observers: &mut [&mut dyn Observer],
+) -> Result<Option<Episode>, RunError> {
+    Ok(match step(session, objective, dm, observers)? {
+        Outcome::Stopped => None,
+        Outcome::Done { episode, .. } => Some(episode),
+    })
+}
+
+fn step(
+    session: &mut InteractiveOptimizer,
+    objective: &mut dyn Objective,
+    dm: &mut dyn DecisionMaker,
+    observers: &mut [&mut dyn Observer],
+) -> Result<Outcome, RunError> {
+    let started = Instant::now();
+    let episode = session.episode();
+    let (x, source, feedback) = match session.next_step()? {
+        Step::Evaluate { x, source } => (x, source, None),
+        Step::Query(query) => {
+            for observer in observers.iter_mut() {
+                observed("query", observer.querying(session, &query))?;
+            }
+            let (feedback, x_user) = loop {
+                let feedback = match dm.respond(&query) {
+                    Reply::Answer(feedback) => feedback,
+                    Reply::Stop => return Ok(Outcome::Stopped),
+                };
+                match session.answer(feedback.clone()) {
+                    Ok(x_user) => break (feedback, x_user),
+                    Err(error) if dm.refused(&query, &error) => continue,
+                    Err(error) => return Err(error.into()),
+                }
+            };
+            for observer in observers.iter_mut() {
+                observed("answer", observer.answered(session, episode, &feedback))?;
+            }
+            match x_user {
+                Some(x) => (x, Source::Dm, Some(feedback)),
+                None => match session.next_step()? {
+                    Step::Evaluate { x, source } => (x, source, Some(feedback)),
+                    Step::Query(_) => unreachable!("a skipped query is followed by its BO step"),
+                },
+            }
+        }
+    };
+    for observer in observers.iter_mut() {
+        observed("evaluation", observer.evaluating(session, &x, source))?;
+    }
+    let ask_seconds = started.elapsed().as_secs_f64();
+    let seed = evaluation_seed(session.config().optimizer.seed, episode);
+    let context = EvalContext { episode, seed };
+    let evaluation_started = Instant::now();
+    let y = objective.evaluate(&x, &context).map_err(|source| RunError::Objective {
+        episode,
+        objective: objective.describe(),
+        x: x.clone(),
+        source,
+    })?;
+    let evaluation_seconds = evaluation_started.elapsed().as_secs_f64();
+    if !y.is_finite() {
+        return Err(RunError::NonFinite { episode, objective: objective.describe(), y });
+    }
+    session.tell(&x, y)?;
+    let best_y = session.optimizer().best().map_or(y, |best| best.y);
+    let done =
+        Episode { episode, x, y, best_y, source, feedback, seed, ask_seconds, evaluation_seconds };
+    let mut stop = false;
+    for observer in observers.iter_mut() {
+        stop |= observed("episode", observer.episode(session, &done))?.is_break();
+    }
+    Ok(Outcome::Done { episode: done, stop })
+}
