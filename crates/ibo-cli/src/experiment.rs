@@ -36,6 +36,19 @@ pub struct ReportArgs {
     pub csv: bool,
 }
 
+/// The runner's error in the CLI's words: the options it names get their flags.
+fn with_flags(error: ibo_experiments::Error) -> anyhow::Error {
+    use ibo_experiments::Error;
+    let flags = match &error {
+        Error::AlreadyExists { .. } => "pass --resume, or another --out",
+        Error::ConfigMismatch { .. } => {
+            "resume with the config that made them, or pass another --out"
+        }
+        _ => return error.into(),
+    };
+    anyhow::anyhow!("{error} [{flags}]")
+}
+
 pub fn run(args: ExperimentArgs) -> Result<()> {
     if args.jobs == 0 {
         bail!("--jobs must be at least 1");
@@ -56,7 +69,7 @@ pub fn run(args: ExperimentArgs) -> Result<()> {
         experiment.episodes,
         out.display()
     );
-    let outcome = run_experiment(&experiment, &out, &options)?;
+    let outcome = run_experiment(&experiment, &out, &options).map_err(with_flags)?;
     if outcome.runs_skipped > 0 || outcome.rows_discarded > 0 {
         eprintln!(
             "resumed: {} runs were already finished; {} episode rows of unfinished runs were \

@@ -75,3 +75,39 @@ fn objective_that_exits_is_reported() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("evaluation 2"), "{stderr}");
 }
+
+/// Every way an objective command can fail ends the run with the same kind of message: which
+/// evaluation, of what, and the cause; the evaluations before it were all printed (nothing
+/// recorded is lost). Each command answers 2 points well, then fails on the third.
+#[test]
+fn every_failing_objective_ends_the_run_with_its_cause() {
+    let good = "import sys, json\nfor i, line in enumerate(sys.stdin):\n    if i == 2:\n        FAIL\n    print(json.dumps({'y': 1.0}), flush=True)\n";
+    let cases = [
+        ("sys.exit(3)", "ended (exit status: 3)"),
+        ("print('not json', flush=True)", "not a valid answer"),
+        ("print('{\"y\": NaN}', flush=True)", "not a finite number"),
+        ("import time; time.sleep(30)", "did not answer within 1 s"),
+    ];
+    let dir = std::env::temp_dir().join(format!("ibo-failing-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for (index, (fail, cause)) in cases.iter().enumerate() {
+        let script = dir.join(format!("objective{index}.py"));
+        std::fs::write(&script, good.replace("FAIL", fail)).unwrap();
+        let command = format!("python3 '{}'", script.display());
+        let out = ibo()
+            .args(["optimize", "--objective-cmd", &command, "--bounds", "0:1,0:1"])
+            .args(["--budget", "5", "--objective-timeout", "1", "--json"])
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{fail}: {stderr}");
+        assert!(
+            stderr.contains("error: evaluation 3 of the objective command: ")
+                && stderr.matches(cause).count() == 1,
+            "{fail}: {stderr}"
+        );
+        let printed = String::from_utf8_lossy(&out.stdout).lines().count();
+        assert_eq!(printed, 2, "{fail}: both evaluations before the failure were printed");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -125,3 +125,43 @@ fn objective_command_needs_a_dm_reference() {
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(!output.status.success() && stderr.contains("2 parameters"), "{stderr}");
 }
+
+/// `ibo optimize --env cartpole` optimizes the local simulator through the same loop: the
+/// DM episodes fall where the metric says, returns are CartPole's (whole numbers of steps,
+/// at most 500), and the summary reports the interactions.
+#[test]
+fn optimize_runs_a_local_environment() {
+    let output = ibo(&[
+        "optimize",
+        "--env",
+        "cartpole",
+        "--mode",
+        "mixture",
+        "--budget",
+        "60",
+        "--every",
+        "10",
+        "--candidates",
+        "128",
+        "--json",
+    ]);
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    let lines = json_lines(&output);
+    assert_eq!(lines.len(), 61);
+    for line in &lines[..60] {
+        let y = line["y"].as_f64().unwrap();
+        assert!((1.0..=500.0).contains(&y) && y.fract().abs() < 1e-12, "{line}");
+        assert_eq!(line["x"].as_array().unwrap().len(), 15);
+    }
+    let dm: Vec<u64> = lines[..60]
+        .iter()
+        .filter(|l| l["source"] == "dm")
+        .map(|l| l["iteration"].as_u64().unwrap())
+        .collect();
+    assert_eq!(dm, [11, 21, 31, 41, 51], "the regular metric every 10 after 10 initial");
+    assert_eq!(lines[60]["interactions"], 5);
+    // A task has its own bounds.
+    let output = ibo(&["optimize", "--env", "reacher", "--bounds", "0:1", "--budget", "3"]);
+    assert!(!output.status.success());
+    assert!(String::from_utf8_lossy(&output.stderr).contains("--bounds"));
+}

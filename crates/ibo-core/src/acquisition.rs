@@ -17,13 +17,25 @@ pub const MIN_STD: f64 = 1e-12;
 #[serde(tag = "kind", rename_all = "kebab-case")]
 pub enum Acquisition {
     /// Expected improvement with margin `kappa >= 0` (eq. 5).
-    Ei { kappa: f64 },
+    Ei {
+        /// Margin over the incumbent, standardized units.
+        kappa: f64,
+    },
     /// Logarithm of expected improvement (same maximizer as EI, well-behaved numerically).
-    LogEi { kappa: f64 },
+    LogEi {
+        /// Margin over the incumbent, standardized units.
+        kappa: f64,
+    },
     /// Probability of improvement with margin `kappa` (eq. 6).
-    Pi { kappa: f64 },
+    Pi {
+        /// Margin over the incumbent, standardized units.
+        kappa: f64,
+    },
     /// Upper confidence bound with weight `lambda >= 0` (eq. 7).
-    Ucb { lambda: f64 },
+    Ucb {
+        /// Weight of the posterior standard deviation.
+        lambda: f64,
+    },
 }
 
 impl Default for Acquisition {

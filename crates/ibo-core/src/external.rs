@@ -53,12 +53,25 @@ pub enum ExternalError {
     /// The command closed its stdout (normally: exited) before answering. `status` is `None` if
     /// it closed stdout but was still running a second later (it has then been killed).
     /// `stderr_tail` holds its last stderr lines, oldest first.
-    Exited { status: Option<ExitStatus>, stderr_tail: Vec<String> },
+    Exited {
+        /// Its exit status, if it exited.
+        status: Option<ExitStatus>,
+        /// Its last stderr lines, oldest first.
+        stderr_tail: Vec<String>,
+    },
     /// No answer line within the timeout, in seconds. The command has been killed.
-    Timeout { seconds: f64 },
+    Timeout {
+        /// The timeout.
+        seconds: f64,
+    },
     /// The answer `line` is not a valid answer, for `reason`. The command has been killed, since
     /// its later lines could no longer be matched to requests.
-    Garbage { line: String, reason: String },
+    Garbage {
+        /// The line as read.
+        line: String,
+        /// Why it is not an answer.
+        reason: String,
+    },
     /// The command answered `{"error": message}` for this point.
     Reported(String),
     /// The command answered a value that is not a finite number (NaN, +-infinity).
@@ -70,7 +83,14 @@ pub enum ExternalError {
     Start(String),
     /// After its input was closed, the command ended unsuccessfully (`status`) or did not exit
     /// within the grace period (`status` is `None`; it was killed).
-    Close { command: String, status: Option<ExitStatus>, stderr_tail: Vec<String> },
+    Close {
+        /// The command.
+        command: String,
+        /// Its exit status, if it exited.
+        status: Option<ExitStatus>,
+        /// Its last stderr lines, oldest first.
+        stderr_tail: Vec<String>,
+    },
 }
 
 impl ExternalError {

@@ -26,7 +26,9 @@ pub struct FitOptions {
     /// is made on the first fit and whenever the number of observations has grown by this
     /// factor since the last full fit; other fits are warm-started.
     pub full_fit_growth: f64,
+    /// Bounds of each lengthscale, unit-cube units.
     pub lengthscale_bounds: (f64, f64),
+    /// Bounds of the signal variance, standardized output units.
     pub signal_variance_bounds: (f64, f64),
     /// The lower bound is the noise floor: it keeps `K` positive definite with duplicate points
     /// and constant outputs.
@@ -126,6 +128,7 @@ fn log_prior(options: &FitOptions, theta: &[f64], dim: usize) -> (f64, Vec<f64>)
 /// The result of a fit.
 #[derive(Debug, Clone)]
 pub struct Fit {
+    /// The fitted hyperparameters.
     pub hyperparameters: Hyperparameters,
     /// The maximized objective: log marginal likelihood plus the log prior (up to its
     /// constant) at the fitted hyperparameters.

@@ -26,9 +26,13 @@ pub struct GaussianProcess {
 /// Posterior mean and variance at one point with their gradients with respect to the point.
 #[derive(Debug, Clone)]
 pub struct PointPrediction {
+    /// Posterior mean.
     pub mean: f64,
+    /// Posterior variance (of the latent function).
     pub variance: f64,
+    /// Gradient of the mean with respect to the point, length `d`.
     pub mean_gradient: Vec<f64>,
+    /// Gradient of the variance with respect to the point, length `d`.
     pub variance_gradient: Vec<f64>,
 }
 
@@ -145,10 +149,12 @@ impl GaussianProcess {
         self.update_alpha();
     }
 
+    /// The kernel.
     pub fn kernel(&self) -> Kernel {
         self.kernel
     }
 
+    /// The hyperparameters the GP was conditioned with.
     pub fn hyperparameters(&self) -> &Hyperparameters {
         &self.hyper
     }
@@ -163,6 +169,7 @@ impl GaussianProcess {
         self.targets.len()
     }
 
+    /// Whether the GP has no training points.
     pub fn is_empty(&self) -> bool {
         self.targets.is_empty()
     }

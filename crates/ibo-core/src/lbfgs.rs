@@ -38,9 +38,13 @@ impl Default for LbfgsOptions {
 /// Result of a minimization.
 #[derive(Debug, Clone)]
 pub struct LbfgsResult {
+    /// The best point found.
     pub x: Vec<f64>,
+    /// The objective's value there.
     pub value: f64,
+    /// Iterations taken.
     pub iterations: usize,
+    /// Objective evaluations made.
     pub evaluations: usize,
 }
 

@@ -8,6 +8,8 @@
 //! Data flow: [`Space`] (user units) -> unit cube -> [`gp`] -> [`acquisition`] evaluated on
 //! candidates from a [`sampler::CandidateSampler`] -> polished -> back to user units.
 
+#![deny(missing_docs)]
+
 pub mod acquisition;
 pub mod error;
 pub mod external;

@@ -15,6 +15,7 @@ pub struct Cholesky {
 
 /// `A^-1` and `L` of one factorization, for the marginal-likelihood gradient.
 pub struct FactorWithInverse {
+    /// The Cholesky factor `L`.
     pub cholesky: Cholesky,
     /// `A^-1`, column-major `n x n` (symmetric, so also row-major).
     pub inverse: Mat<f64>,

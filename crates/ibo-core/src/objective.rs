@@ -38,8 +38,9 @@ pub struct EvalContext {
     pub seed: u64,
 }
 
-/// Why an evaluation failed. It keeps its cause ([`std::error::Error::source`]), whose message
-/// it shows, and says whether the objective can still evaluate other points.
+/// Why an evaluation failed: its cause, shown as it is (the error is transparent: its message
+/// and its `source()` are the cause's, so an error chain names the cause once), and whether
+/// the objective can still evaluate other points.
 #[derive(Debug)]
 pub struct ObjectiveError {
     cause: Box<dyn std::error::Error + Send + Sync + 'static>,
@@ -76,7 +77,7 @@ impl fmt::Display for ObjectiveError {
 
 impl std::error::Error for ObjectiveError {
     fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
-        Some(self.cause.as_ref())
+        self.cause.source()
     }
 }
 

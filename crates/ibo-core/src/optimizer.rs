@@ -62,9 +62,13 @@ impl FromStr for Direction {
 /// public fields, and [`Optimizer::new`] validates it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct OptimizerConfig {
+    /// The search space (user units).
     pub space: Space,
+    /// Maximize or minimize the objective.
     pub direction: Direction,
+    /// The GP's kernel.
     pub kernel: Kernel,
+    /// The acquisition function.
     pub acquisition: Acquisition,
     /// Quasi-random design points before the GP takes over (observations told without asking
     /// count toward it).
@@ -84,7 +88,9 @@ pub struct OptimizerConfig {
     /// Hyperparameters are refitted when at least this many observations arrived since the last
     /// fit; in between, new observations extend the Cholesky factor in `O(n^2)`.
     pub refit_interval: usize,
+    /// How hyperparameters are fitted.
     pub fit: FitOptions,
+    /// Seed of the design shift and the candidates.
     pub seed: u64,
 }
 
@@ -126,7 +132,9 @@ impl OptimizerConfig {
 /// One recorded evaluation, in user units and the objective's sign.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Observation {
+    /// The point (length `d`, user units).
     pub x: Vec<f64>,
+    /// Its value, in the objective's sign.
     pub y: f64,
 }
 
@@ -192,14 +200,17 @@ impl Optimizer {
         })
     }
 
+    /// The configuration it was built with.
     pub fn config(&self) -> &OptimizerConfig {
         &self.config
     }
 
+    /// The search space.
     pub fn space(&self) -> &Space {
         &self.config.space
     }
 
+    /// Every observation, in the order told.
     pub fn observations(&self) -> &[Observation] {
         &self.observations
     }

@@ -9,12 +9,16 @@ use serde::{Deserialize, Serialize};
 /// One parameter with its box bounds, in the user's units.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Parameter {
+    /// The parameter's name.
     pub name: String,
+    /// Lower bound, user units.
     pub lower: f64,
+    /// Upper bound, user units (> lower).
     pub upper: f64,
 }
 
 impl Parameter {
+    /// A parameter (validated when a [`Space`] is built from it).
     pub fn new(name: impl Into<String>, lower: f64, upper: f64) -> Self {
         Self { name: name.into(), lower, upper }
     }
@@ -102,6 +106,7 @@ impl Space {
         self.parameters.len()
     }
 
+    /// The parameters, in order.
     pub fn parameters(&self) -> &[Parameter] {
         &self.parameters
     }

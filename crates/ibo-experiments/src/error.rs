@@ -36,8 +36,9 @@ pub enum Error {
     },
     /// The results folder holds results of another config.
     #[error(
-        "{dir} holds results of a different config (differences: {differences}); --resume \
-         never mixes configs: resume with the config that made them, or pass another --out"
+        "{dir} holds results of a different config (differences: {differences}); resuming \
+         never mixes configs: resume with the config that made them, or choose another \
+         results folder"
     )]
     ConfigMismatch {
         /// The results folder.
@@ -45,10 +46,10 @@ pub enum Error {
         /// The top-level keys whose values differ.
         differences: String,
     },
-    /// The results folder already holds results and `--resume` was not given.
+    /// The results folder already holds results and resuming was not asked for.
     #[error(
-        "{dir} already holds results; pass --resume to continue them, or pass another --out \
-         (or delete the folder) to start afresh"
+        "{dir} already holds results; resume them to continue, or choose another results \
+         folder (or delete this one) to start afresh"
     )]
     AlreadyExists {
         /// The results folder.

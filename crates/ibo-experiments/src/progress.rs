@@ -1,8 +1,9 @@
-//! A small progress bar on stderr: runs done, episodes per second and the time left.
+//! The progress of `ibo experiment` on stderr: runs done, episodes per second and the time left.
 //!
-//! On a terminal it redraws one line (at most five times a second); otherwise (a log file,
-//! CI) it prints a plain line every ten seconds.
+//! On a terminal it is an indicatif bar; otherwise (a log file, CI) a plain line every ten
+//! seconds.
 
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::{IsTerminal, Write};
 use std::time::{Duration, Instant};
 
@@ -16,15 +17,29 @@ pub struct Progress {
     episodes_done: usize,
     start: Instant,
     last_draw: Option<Instant>,
+    bar: Option<ProgressBar>,
 }
 
 impl Progress {
     /// `total_runs` in the experiment, `runs_done` already finished, `episodes_left` to run
     /// in this invocation; `enabled = false` draws nothing.
     pub fn new(total_runs: usize, runs_done: usize, episodes_left: usize, enabled: bool) -> Self {
+        let terminal = std::io::stderr().is_terminal();
+        let bar = (enabled && terminal).then(|| {
+            let bar = ProgressBar::with_draw_target(
+                Some(total_runs as u64),
+                ProgressDrawTarget::stderr(),
+            );
+            if let Ok(style) = ProgressStyle::with_template("{bar:30} {pos}/{len} runs  {msg}") {
+                bar.set_style(style);
+            }
+            bar.set_position(runs_done as u64);
+            bar
+        });
         Self {
+            bar,
             enabled,
-            terminal: std::io::stderr().is_terminal(),
+            terminal,
             total_runs,
             runs_done,
             episodes_left,
@@ -44,12 +59,8 @@ impl Progress {
         self.runs_done += 1;
     }
 
-    /// The line as drawn: `[#####.....] 12/325 runs  140.2 episodes/s  3m 05s left`.
-    pub fn line(&self) -> String {
-        let width = 30;
-        let fraction =
-            if self.total_runs == 0 { 1.0 } else { self.runs_done as f64 / self.total_runs as f64 };
-        let filled = ((fraction * width as f64).round() as usize).min(width);
+    /// `140.2 episodes/s  3m 05s left`.
+    fn rate_and_time_left(&self) -> String {
         let elapsed = self.start.elapsed().as_secs_f64();
         let rate = if elapsed > 0.0 { self.episodes_done as f64 / elapsed } else { 0.0 };
         let remaining = self.episodes_left.saturating_sub(self.episodes_done);
@@ -58,14 +69,23 @@ impl Progress {
         } else {
             "--".into()
         };
+        format!("{rate:.1} episodes/s  {left} left")
+    }
+
+    /// The line printed when stderr is not a terminal:
+    /// `[#####.....] 12/325 runs  140.2 episodes/s  3m 05s left`.
+    pub fn line(&self) -> String {
+        let width = 30;
+        let fraction =
+            if self.total_runs == 0 { 1.0 } else { self.runs_done as f64 / self.total_runs as f64 };
+        let filled = ((fraction * width as f64).round() as usize).min(width);
         format!(
-            "[{}{}] {}/{} runs  {:.1} episodes/s  {} left",
+            "[{}{}] {}/{} runs  {}",
             "#".repeat(filled),
             ".".repeat(width - filled),
             self.runs_done,
             self.total_runs,
-            rate,
-            left
+            self.rate_and_time_left()
         )
     }
 
@@ -80,19 +100,20 @@ impl Progress {
             return;
         }
         self.last_draw = Some(Instant::now());
-        let mut err = std::io::stderr().lock();
-        if self.terminal {
-            let _ = write!(err, "\r{}\x1b[K", self.line());
-        } else {
-            let _ = writeln!(err, "{}", self.line());
+        if let Some(bar) = &self.bar {
+            bar.set_position(self.runs_done as u64);
+            bar.set_message(self.rate_and_time_left());
+            return;
         }
+        let mut err = std::io::stderr().lock();
+        let _ = writeln!(err, "{}", self.line());
         let _ = err.flush();
     }
 
-    /// Ends the line.
+    /// Removes the bar (on a terminal).
     pub fn finish(&self) {
-        if self.enabled && self.terminal {
-            eprintln!();
+        if let Some(bar) = &self.bar {
+            bar.finish_and_clear();
         }
     }
 }

@@ -96,6 +96,15 @@ fn tiny_experiment_end_to_end() {
     ] {
         assert!(report.contains(needle), "missing {needle:?} in\n{report}");
     }
+    // The whole text as a reader sees it, but for the wall time (the one number that differs
+    // between runs) and the results folder's path.
+    let stable: String = report
+        .lines()
+        .filter(|line| !line.starts_with("Wall time:"))
+        .map(|line| line.replace(&dir.display().to_string(), "[DIR]"))
+        .collect::<Vec<_>>()
+        .join("\n");
+    insta::assert_snapshot!("tiny_report_md", stable);
     for stem in ["shaping", "mixture", "baselines", "final-returns"] {
         let png = std::fs::read(dir.join(format!("{stem}.png"))).unwrap();
         assert_eq!(&png[1..4], b"PNG", "{stem}");
@@ -154,7 +163,7 @@ fn resume_after_an_interruption() {
     // Without --resume the folder is refused.
     let err = run(&experiment, &dir, &RunOptions::new(2)).unwrap_err();
     assert!(matches!(err, Error::AlreadyExists { .. }), "{err}");
-    assert!(err.to_string().contains("--resume"), "{err}");
+    assert!(err.to_string().contains("resume them"), "{err}");
 
     let mut resume = RunOptions::new(2);
     resume.resume = true;
@@ -300,4 +309,47 @@ fn report_without_results_says_what_to_run() {
     let dir = fresh_dir("empty");
     let err = write_report(&dir, &dir).unwrap_err().to_string();
     assert!(err.contains("ibo experiment"), "{err}");
+}
+
+/// A failing objective ends a run with the runner's error, which keeps the run loop's error
+/// (which evaluation, of what) and the objective's cause; the episodes before it were sent.
+#[test]
+fn a_failing_objective_ends_the_run_with_its_cause() {
+    struct Failing;
+    impl ibo_core::Objective for Failing {
+        fn evaluate(
+            &mut self,
+            _x: &[f64],
+            context: &ibo_core::EvalContext,
+        ) -> Result<f64, ibo_core::ObjectiveError> {
+            if context.episode == 5 {
+                return Err(ibo_core::ObjectiveError::fatal("the simulator crashed"));
+            }
+            Ok(context.episode as f64)
+        }
+        fn describe(&self) -> String {
+            "the failing objective".into()
+        }
+    }
+    let experiment = tiny();
+    let mut sent = Vec::new();
+    let condition = &experiment.conditions[0];
+    let error =
+        ibo_experiments::runner::run_one(&experiment, &mut Failing, condition, 0, &mut |r| {
+            sent.push(r.episode);
+            true
+        })
+        .unwrap_err();
+    let mut chain = error.to_string();
+    let mut source = std::error::Error::source(&error);
+    while let Some(cause) = source {
+        chain.push_str(": ");
+        chain.push_str(&cause.to_string());
+        source = cause.source();
+    }
+    assert_eq!(
+        chain,
+        "condition baseline-ei, run 0: evaluation 6 of the failing objective: the simulator crashed"
+    );
+    assert_eq!(sent, [0, 1, 2, 3, 4]);
 }

@@ -99,6 +99,7 @@ impl Query {
         self.best_return
     }
 
+    /// The search space.
     pub fn space(&self) -> &Space {
         &self.space
     }
@@ -108,6 +109,7 @@ impl Query {
         &self.allowed
     }
 
+    /// Whether `kind` is accepted.
     pub fn allows(&self, kind: FeedbackKind) -> bool {
         self.allowed.contains(&kind)
     }
@@ -308,14 +310,17 @@ impl SimulatedDecisionMaker {
         &self.x_ref
     }
 
+    /// Dimensions shaped and preferred per answer.
     pub fn dims(&self) -> usize {
         self.dims
     }
 
+    /// Fraction of the way toward `x_ref`.
     pub fn step(&self) -> f64 {
         self.step
     }
 
+    /// Hand-noise standard deviation, fraction of each range.
     pub fn noise_sd(&self) -> f64 {
         self.noise_sd
     }

@@ -52,12 +52,23 @@ impl fmt::Display for FeedbackKind {
 pub enum Feedback {
     /// A new point `x_user = x_best + delta` (length `d`, user units), eq. 8. No dimension is
     /// preferred, so the proposal only changes if a finite non-preferred variance is configured.
-    Shaping { x_user: Vec<f64> },
+    Shaping {
+        /// The DM's point.
+        x_user: Vec<f64>,
+    },
     /// Preferred dimensions (length `d`, `true` = keep this value, search near it), eq. 9;
     /// the point is `x_user = x_best`.
-    Preference { preferred: Vec<bool> },
+    Preference {
+        /// One flag per parameter.
+        preferred: Vec<bool>,
+    },
     /// A new point (length `d`, user units) and preferred dimensions (length `d`).
-    Mixture { x_user: Vec<f64>, preferred: Vec<bool> },
+    Mixture {
+        /// The DM's point.
+        x_user: Vec<f64>,
+        /// One flag per parameter.
+        preferred: Vec<bool>,
+    },
     /// No answer (the decision maker declined or timed out): the loop runs a normal BO episode.
     Skip,
 }

@@ -42,6 +42,8 @@
 //! # }
 //! ```
 
+#![deny(missing_docs)]
+
 pub mod decision_maker;
 pub mod error;
 pub mod feedback;

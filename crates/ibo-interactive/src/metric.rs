@@ -75,6 +75,7 @@ impl RandomMetric {
         Ok(Self { epsilon })
     }
 
+    /// Ask when a uniform draw exceeds this.
     pub fn epsilon(&self) -> f64 {
         self.epsilon
     }
@@ -115,6 +116,7 @@ impl RegularMetric {
         Ok(Self { every })
     }
 
+    /// Episodes between queries.
     pub fn every(&self) -> usize {
         self.every
     }
@@ -179,10 +181,12 @@ impl ImprovementMetric {
         Ok(Self { window, threshold, last_asked: None })
     }
 
+    /// Episodes the improvement is measured over.
     pub fn window(&self) -> usize {
         self.window
     }
 
+    /// The relative improvement per episode below which it asks.
     pub fn threshold(&self) -> f64 {
         self.threshold
     }
@@ -226,9 +230,24 @@ impl InteractionMetric for ImprovementMetric {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum MetricConfig {
-    Random { epsilon: f64 },
-    Regular { every: usize },
-    Improvement { window: usize, threshold: f64 },
+    /// Ask when a uniform draw exceeds `epsilon`.
+    Random {
+        /// In `[0, 1]`.
+        epsilon: f64,
+    },
+    /// Ask every `every` episodes.
+    Regular {
+        /// Episodes between queries, >= 1.
+        every: usize,
+    },
+    /// Ask when the best value's relative improvement per episode over `window` episodes
+    /// falls below `threshold`.
+    Improvement {
+        /// Episodes, >= 1.
+        window: usize,
+        /// Relative improvement per episode.
+        threshold: f64,
+    },
 }
 
 impl Default for MetricConfig {
@@ -290,8 +309,11 @@ impl FromStr for MetricConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum Metric {
+    /// The random metric.
     Random(RandomMetric),
+    /// The regular metric.
     Regular(RegularMetric),
+    /// The improvement metric.
     Improvement(ImprovementMetric),
 }
 

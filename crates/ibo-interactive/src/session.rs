@@ -113,7 +113,12 @@ impl fmt::Display for Source {
 #[serde(rename_all = "snake_case")]
 pub enum Step {
     /// Evaluate `x` (length `d`, user units) and [`InteractiveOptimizer::tell`] its value.
-    Evaluate { x: Vec<f64>, source: Source },
+    Evaluate {
+        /// The point.
+        x: Vec<f64>,
+        /// Where it came from.
+        source: Source,
+    },
     /// Show the query to the decision maker and [`InteractiveOptimizer::answer`] with the
     /// feedback.
     Query(Query),
@@ -167,7 +172,9 @@ impl CandidateSource {
 /// validates it (optimizer settings, metric settings, dimensions).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SessionConfig {
+    /// The BO optimizer's settings.
     pub optimizer: OptimizerConfig,
+    /// Which kinds of feedback the DM gives (the baseline never asks).
     pub mode: Mode,
     /// Unused (never consulted) in [`Mode::Baseline`], but still validated.
     pub metric: MetricConfig,
@@ -339,10 +346,12 @@ impl InteractiveOptimizer {
         })
     }
 
+    /// The configuration it was built with.
     pub fn config(&self) -> &SessionConfig {
         &self.config
     }
 
+    /// The IBO mode.
     pub fn mode(&self) -> Mode {
         self.config.mode
     }

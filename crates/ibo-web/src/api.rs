@@ -40,10 +40,15 @@ pub const TOKEN_COOKIE: &str = "ibo_token";
 
 /// Everything the handlers need.
 pub struct App {
+    /// The state the driver publishes.
     pub shared: Arc<Shared>,
+    /// Answers to the driver.
     pub commands: mpsc::Sender<Command>,
+    /// The session's settings.
     pub spec: SessionSpec,
+    /// The session file's metadata.
     pub info: StoreInfo,
+    /// The task, for rollouts of recorded episodes.
     pub task: Arc<Task>,
     /// `GET /api/session`, built once.
     pub session_info: Value,

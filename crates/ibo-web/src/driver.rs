@@ -58,9 +58,13 @@ pub struct AnswerOutcome {
 pub enum Command {
     /// Answer the query of `episode` with `feedback`.
     Answer {
+        /// The query's episode.
         episode: usize,
+        /// The answer.
         feedback: Feedback,
+        /// When the HTTP layer received it.
         received: Instant,
+        /// Where the outcome goes once the episode is committed.
         reply: oneshot::Sender<std::result::Result<AnswerOutcome, Rejection>>,
     },
 }
@@ -68,13 +72,17 @@ pub enum Command {
 /// A server-sent event: its name and JSON data.
 #[derive(Debug, Clone)]
 pub struct Update {
+    /// The event's name (`status`, `episode`).
     pub event: &'static str,
+    /// Its JSON.
     pub data: Arc<str>,
 }
 
 /// The state the HTTP layer reads: status and history, updated only after commits.
 pub struct View {
+    /// The status line.
     pub status: Status,
+    /// One row per committed episode.
     pub history: Vec<EpisodeRow>,
     /// The committed log, for exports.
     pub events: Vec<LoggedEvent>,
@@ -82,8 +90,11 @@ pub struct View {
 
 /// Everything the driver thread and the HTTP handlers share.
 pub struct Shared {
+    /// What the page shows.
     pub view: RwLock<View>,
+    /// The server-sent events.
     pub updates: broadcast::Sender<Update>,
+    /// Set when the server stops.
     pub stop: AtomicBool,
 }
 

@@ -134,7 +134,9 @@ pub enum Error {
     /// SQLite failed (disk full, I/O error).
     #[error("session file {path}: {source}; check the disk and the file's permissions")]
     Sqlite {
+        /// The file.
         path: PathBuf,
+        /// SQLite's error.
         #[source]
         source: rusqlite::Error,
     },
@@ -144,7 +146,14 @@ pub enum Error {
          file was written by another build of ibo or was edited. Open it with that build, or \
          export it with `ibo session FILE --json OUT`"
     )]
-    Diverged { seq: u64, episode: usize, reason: String },
+    Diverged {
+        /// The event.
+        seq: u64,
+        /// Its episode.
+        episode: usize,
+        /// What differed.
+        reason: String,
+    },
     /// The interactive loop rejected a call.
     #[error(transparent)]
     Interactive(#[from] ibo_interactive::Error),
@@ -157,7 +166,9 @@ pub enum Error {
     /// Network or file I/O.
     #[error("{what}: {source}")]
     Io {
+        /// What was being done.
         what: String,
+        /// The operating system's error.
         #[source]
         source: std::io::Error,
     },

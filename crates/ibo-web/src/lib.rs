@@ -20,6 +20,8 @@
 //!   start and stop.
 //! * [`export`]: summaries and CSV/JSON exports for `ibo session`.
 
+#![deny(missing_docs)]
+
 pub mod api;
 pub mod driver;
 pub mod error;

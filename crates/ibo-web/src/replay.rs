@@ -21,9 +21,17 @@ pub enum Restored {
     /// A new session: nothing to restore.
     Fresh,
     /// From the snapshot after event `seq`, checked against the log.
-    Snapshot { seq: u64 },
+    Snapshot {
+        /// The event the snapshot follows.
+        seq: u64,
+    },
     /// By replaying all events; `reason` says why the snapshot was not used.
-    Replayed { events: usize, reason: String },
+    Replayed {
+        /// Events replayed.
+        events: usize,
+        /// Why the snapshot was not used.
+        reason: String,
+    },
 }
 
 /// Replays `events` through a fresh loop for `spec` (see the [module docs](self)).

@@ -17,15 +17,26 @@ use serde::{Deserialize, Serialize};
 pub enum Event {
     /// The decision maker answered the query of `episode` (0-based) with `feedback` (user
     /// units), including [`Feedback::Skip`].
-    Answer { episode: usize, feedback: Feedback },
+    Answer {
+        /// The query's episode.
+        episode: usize,
+        /// The answer.
+        feedback: Feedback,
+    },
     /// Episode `episode` evaluated `x` (length `d`, user units) from `source` and observed the
     /// return `y` (return units); the rollout started from `seed`, and took `evaluation_ms`.
     Observation {
+        /// The episode.
         episode: usize,
+        /// The point.
         x: Vec<f64>,
+        /// The return.
         y: f64,
+        /// Where the point came from.
         source: Source,
+        /// The evaluation seed.
         seed: u64,
+        /// How long the evaluation took.
         evaluation_ms: f64,
     },
 }
@@ -54,6 +65,7 @@ pub struct LoggedEvent {
     pub seq: u64,
     /// Milliseconds since the Unix epoch at commit.
     pub recorded_at_ms: i64,
+    /// The event.
     pub event: Event,
 }
 
@@ -61,7 +73,9 @@ pub struct LoggedEvent {
 /// serde form).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Snapshot {
+    /// The event it follows.
     pub seq: u64,
+    /// The loop's JSON.
     pub state: String,
 }
 

@@ -10,6 +10,7 @@ use serde::Serialize;
 pub struct EpisodeRow {
     /// 0-based.
     pub episode: usize,
+    /// Where the point came from.
     pub source: Source,
     /// The evaluated parameters (length `d`, user units).
     pub x: Vec<f64>,
@@ -98,18 +99,32 @@ pub enum Phase {
     /// Restoring the session from its file.
     Starting,
     /// Running `episode`: choosing its point (`x` absent) or evaluating `x` from `source`.
-    Running { episode: usize, source: Option<Source>, x: Option<Vec<f64>> },
+    Running {
+        /// The episode.
+        episode: usize,
+        /// Where its point comes from, once chosen.
+        source: Option<Source>,
+        /// The point, once chosen.
+        x: Option<Vec<f64>>,
+    },
     /// Waiting for the decision maker's answer to `query`.
-    Waiting { query: QueryView },
+    Waiting {
+        /// What the DM is shown.
+        query: QueryView,
+    },
     /// All episodes of the budget are done.
     Finished,
     /// The loop stopped on an error; restart `ibo serve` on the same file to resume.
-    Failed { message: String },
+    Failed {
+        /// What failed and what to do.
+        message: String,
+    },
 }
 
 /// The status line of the page: phase, counters and the best episode.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Status {
+    /// What the driver is doing.
     #[serde(flatten)]
     pub phase: Phase,
     /// Completed episodes.
@@ -127,8 +142,11 @@ pub struct Status {
 /// The best episode so far.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct BestView {
+    /// Its episode.
     pub episode: usize,
+    /// Its point.
     pub x: Vec<f64>,
+    /// Its return.
     pub y: f64,
 }
 

@@ -18,6 +18,32 @@ fn answer_body(episode: u64, feedback: &ibo_interactive::Feedback) -> String {
     json!({ "episode": episode, "feedback": feedback }).to_string()
 }
 
+/// `GET /api/state` with a query open, as the page and other DMs read it (insta snapshot;
+/// times and the commit clock are redacted).
+#[test]
+fn the_state_with_a_query_open() {
+    let (server, _) = start("state-snapshot", 8);
+    let mut state = wait_for_query(server.address());
+    fn redact(value: &mut Value) {
+        match value {
+            Value::Object(map) => {
+                for (key, v) in map.iter_mut() {
+                    if key.ends_with("_ms") {
+                        *v = json!("[ms]");
+                    } else {
+                        redact(v);
+                    }
+                }
+            }
+            Value::Array(items) => items.iter_mut().for_each(redact),
+            _ => {}
+        }
+    }
+    redact(&mut state);
+    insta::assert_snapshot!(serde_json::to_string_pretty(&state).unwrap());
+    server.shutdown();
+}
+
 /// Every malformed or invalid answer gets its 4xx with a message and leaves the state as it
 /// was; a valid answer is evaluated once, and the same answer again is refused with 409.
 #[test]
@@ -253,4 +279,56 @@ fn rollouts_and_exports_reproduce_the_log() {
     let csv = ibo_web::export::csv(store.spec(), &events);
     assert!(csv.lines().nth(4).unwrap().starts_with("3,dm,"), "{csv}");
     assert!(csv.lines().nth(4).unwrap().contains(",mixture,2,"), "{csv}");
+}
+
+/// An objective that runs the task's simulator for `good` episodes, then fails as a robot
+/// whose emergency stop was pressed.
+struct FailsAfter {
+    task: ibo_envs::Task,
+    good: usize,
+}
+
+impl ibo_core::Objective for FailsAfter {
+    fn evaluate(
+        &mut self,
+        x: &[f64],
+        context: &ibo_core::EvalContext,
+    ) -> Result<f64, ibo_core::ObjectiveError> {
+        if context.episode >= self.good {
+            return Err(ibo_core::ObjectiveError::fatal("the emergency stop is pressed"));
+        }
+        ibo_core::Objective::evaluate(&mut self.task, x, context)
+    }
+
+    fn describe(&self) -> String {
+        "the test robot".into()
+    }
+}
+
+/// A failing objective stops the session with the same message as every front end (which
+/// evaluation, of what, why), shows it on the page, keeps every episode before it, and a
+/// restart on the same file resumes at the failed episode with the same history.
+#[test]
+fn a_failing_objective_stops_the_session_and_loses_nothing() {
+    let path = temp_session("failing");
+    let mut options = ServeOptions::new(path.clone(), small_request(8));
+    let objective = FailsAfter { task: ibo_envs::task("cartpole").unwrap(), good: 2 };
+    options.objective = Some(ibo_web::SharedObjective::new(Box::new(objective)));
+    let server = Server::start(options).unwrap();
+    let state = wait_for(server.address(), 60, |s| s["status"]["phase"] == "failed");
+    let message = state["status"]["message"].as_str().unwrap();
+    assert!(
+        message.contains("evaluation 3 of the test robot: the emergency stop is pressed"),
+        "{message}"
+    );
+    assert_eq!(state["history"].as_array().unwrap().len(), 2);
+    server.shutdown();
+    let server = Server::start(ServeOptions::new(path, small_request(8))).unwrap();
+    assert_eq!(server.completed(), 2);
+    let resumed = wait_for_query(server.address());
+    assert_eq!(
+        resumed["history"].as_array().unwrap()[..2],
+        state["history"].as_array().unwrap()[..2]
+    );
+    server.shutdown();
 }
