@@ -153,7 +153,7 @@ pub struct SessionArgs {
 }
 
 pub fn run_session(args: SessionArgs) -> Result<()> {
-    let store = SqliteStore::open(&args.file)?;
+    let store = SqliteStore::inspect(&args.file).map_err(with_flags)?;
     let events = store.events()?;
     print!("{}", ibo_web::export::summary(store.spec(), store.info(), &events));
     if let Some(path) = &args.csv {

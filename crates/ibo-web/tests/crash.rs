@@ -167,3 +167,82 @@ fn kill_9_loses_nothing_acknowledged_and_keeps_the_next_point() {
     let sources: Vec<&str> = rows.iter().map(|r| r["source"].as_str().unwrap()).collect();
     assert_eq!(sources, ["init", "init", "init", "dm", "bo", "bo", "dm", "bo", "bo", "dm"]);
 }
+
+/// The ways a `-wal` file is found damaged after a crash.
+#[derive(Debug, Clone, Copy)]
+enum Damage {
+    /// One byte of the WAL header flipped.
+    HeaderByte,
+    /// One byte inside the first frame flipped.
+    FrameByte,
+    /// The WAL cut in half.
+    Truncated,
+    /// The WAL deleted.
+    Deleted,
+}
+
+fn damage(wal: &std::path::Path, kind: Damage) {
+    let Ok(mut bytes) = std::fs::read(wal) else { return };
+    match kind {
+        Damage::HeaderByte if !bytes.is_empty() => {
+            let at = 5.min(bytes.len() - 1);
+            bytes[at] ^= 0xff
+        }
+        Damage::FrameByte if bytes.len() > 100 => bytes[100] ^= 0xff,
+        Damage::Truncated => bytes.truncate(bytes.len() / 2),
+        Damage::Deleted => {
+            std::fs::remove_file(wal).unwrap();
+            return;
+        }
+        _ => {}
+    }
+    std::fs::write(wal, bytes).unwrap();
+}
+
+/// Kill -9 at 20 pseudo-random moments (seeded), each followed by one kind of damage to the
+/// `-wal` file (a flipped header byte, a flipped frame byte, a cut, a deletion, in turn): every
+/// episode acknowledged before the kill (shown in a state read before it) is there after the
+/// restart, unchanged, or the restart refuses the file naming its intact events. Nothing is
+/// resumed short silently.
+#[test]
+fn kill_9_and_a_damaged_wal_lose_nothing_acknowledged() {
+    if std::env::var(CHILD_ENV).is_ok() {
+        return;
+    }
+    let path = temp_session("wal-damage");
+    let wal = path.with_file_name("session.sqlite-wal");
+    let kinds = [Damage::HeaderByte, Damage::FrameByte, Damage::Truncated, Damage::Deleted];
+    let mut random: u64 = 0x9e37_79b9_7f4a_7c15;
+    let mut acknowledged: Vec<Value> = Vec::new();
+    for round in 0..20 {
+        let server = spawn(&path);
+        let state = get(server.address, "/api/state").json();
+        assert_kept(&acknowledged, &state);
+        if state["status"]["phase"] == "waiting" {
+            answer(server.address, &state);
+        }
+        random =
+            random.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+        std::thread::sleep(std::time::Duration::from_millis((random >> 33) % 40));
+        acknowledged = history(&get(server.address, "/api/state").json());
+        kill_9(server);
+        damage(&wal, kinds[round % kinds.len()]);
+        match ibo_web::SqliteStore::open(&path) {
+            Ok(store) => {
+                use ibo_web::SessionStore;
+                let events = store.events().unwrap();
+                let observations = events
+                    .iter()
+                    .filter(|e| matches!(e.event, ibo_web::store::Event::Observation { .. }))
+                    .count();
+                assert!(observations >= acknowledged.len(), "round {round}: resumed short");
+            }
+            Err(error) => {
+                let message = error.to_string();
+                assert!(message.contains("are intact"), "round {round}: {message}");
+                panic!("round {round}: an acknowledged event was damaged: {message}");
+            }
+        }
+    }
+    assert!(!acknowledged.is_empty());
+}
