@@ -152,19 +152,55 @@ pub struct SessionArgs {
     pub json: Option<PathBuf>,
 }
 
+/// Writes an export to `path` without ever replacing the session file (or its `-wal` and
+/// `-shm`) or another SQLite database: the text goes to a temporary file beside `path` and is
+/// renamed into place.
+fn write_export(path: &std::path::Path, session: &std::path::Path, text: &str) -> Result<()> {
+    let canonical = |p: &std::path::Path| std::fs::canonicalize(p).ok();
+    if let (Some(out), Some(session)) = (canonical(path), canonical(session)) {
+        let name = session.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
+        let guarded = [session.clone(), session.with_file_name(format!("{name}-wal")),
+            session.with_file_name(format!("{name}-shm"))];
+        if guarded.contains(&out) {
+            anyhow::bail!(
+                "{} is the session file (or its journal); write the export to another file",
+                path.display()
+            );
+        }
+    }
+    if let Ok(head) = std::fs::read(path).map(|b| b.into_iter().take(16).collect::<Vec<u8>>()) {
+        if head == b"SQLite format 3\0" {
+            anyhow::bail!(
+                "{} is an SQLite database; it is left untouched: write the export to another file",
+                path.display()
+            );
+        }
+    }
+    let folder = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let name = path.file_name().context("the export path names no file")?;
+    let temporary = folder.join(format!(".{}.writing-{}", name.to_string_lossy(), std::process::id()));
+    std::fs::write(&temporary, text)
+        .and_then(|()| std::fs::rename(&temporary, path))
+        .inspect_err(|_| {
+            let _ = std::fs::remove_file(&temporary);
+        })
+        .with_context(|| format!("cannot write {}", path.display()))
+}
+
 pub fn run_session(args: SessionArgs) -> Result<()> {
     let store = SqliteStore::inspect(&args.file).map_err(with_flags)?;
     let events = store.events()?;
     print!("{}", ibo_web::export::summary(store.spec(), store.info(), &events));
     if let Some(path) = &args.csv {
-        std::fs::write(path, ibo_web::export::csv(store.spec(), &events))
-            .with_context(|| format!("cannot write {}", path.display()))?;
+        write_export(path, &args.file, &ibo_web::export::csv(store.spec(), &events))?;
         println!("wrote {}", path.display());
     }
     if let Some(path) = &args.json {
         let json = ibo_web::export::json(store.spec(), store.info(), &events);
-        std::fs::write(path, serde_json::to_string_pretty(&json)?)
-            .with_context(|| format!("cannot write {}", path.display()))?;
+        write_export(path, &args.file, &serde_json::to_string_pretty(&json)?)?;
         println!("wrote {}", path.display());
     }
     Ok(())

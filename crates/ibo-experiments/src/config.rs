@@ -375,6 +375,27 @@ impl Experiment {
             }
             metrics.push((metric, settings));
         }
+        // Settings given for a metric that is not listed are checked too: a bad value is a
+        // mistake either way, and the results database stores the whole config.
+        let unused = [
+            it.random.as_ref().map(|r| ("random", MetricConfig::Random { epsilon: r.epsilon })),
+            it.improvement.as_ref().filter(|r| r.window >= 1).map(|r| {
+                let settings =
+                    MetricConfig::Improvement { window: r.window as usize, threshold: r.threshold };
+                ("improvement", settings)
+            }),
+        ];
+        for (table, settings) in unused.into_iter().flatten() {
+            if let Err(e) = settings.build() {
+                return Err(bad(&format!("interaction.{table}"), format!("{settings:?}"), e.to_string()));
+            }
+        }
+        if let Some(regular) = &it.regular {
+            count("interaction.regular.every", regular.every, "episodes")?;
+        }
+        if let Some(improvement) = &it.improvement {
+            count("interaction.improvement.window", improvement.window, "episodes")?;
+        }
         if modes.is_empty() != metrics.is_empty() {
             let key = if modes.is_empty() { "interaction.modes" } else { "interaction.metrics" };
             return Err(bad(

@@ -72,7 +72,7 @@ pub enum Error {
         source: rusqlite::Error,
     },
     /// A file could not be written or read.
-    #[error("{path}: {source}")]
+    #[error("{path}")]
     Io {
         /// The file or folder.
         path: PathBuf,

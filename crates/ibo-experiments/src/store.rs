@@ -24,6 +24,8 @@ use std::path::{Path, PathBuf};
 
 /// The database file inside a results folder.
 pub const DATABASE: &str = "results.sqlite";
+/// `PRAGMA application_id` of a results database: "IBOX" in ASCII (a session file is "IBO1").
+pub const APPLICATION_ID: i32 = 0x4942_4f58;
 
 /// One finished episode.
 #[derive(Debug, Clone, PartialEq)]
@@ -53,11 +55,38 @@ pub struct Store {
 }
 
 impl Store {
-    /// Opens (creating if needed) `DIR/results.sqlite` and its tables.
+    /// Opens (creating if needed) `DIR/results.sqlite` and its tables. Refuses a `DIR` that
+    /// is a file and a `results.sqlite` that is another database (an ibo session, another
+    /// application's), before writing anything to it.
     pub fn open(dir: &Path) -> Result<Self> {
+        if dir.exists() && !dir.is_dir() {
+            return Err(Error::NoResults {
+                dir: dir.to_path_buf(),
+                reason: "it is a file, not a folder; choose a results folder".into(),
+            });
+        }
         std::fs::create_dir_all(dir).map_err(io(dir))?;
         let file = dir.join(DATABASE);
+        let existed = file.exists();
         let connection = Connection::open(&file)
+            .map_err(|source| Error::Store { file: file.clone(), source })?;
+        if existed {
+            let id: i32 = connection
+                .query_row("PRAGMA application_id", [], |row| row.get(0))
+                .map_err(|source| Error::Store { file: file.clone(), source })?;
+            if id != 0 && id != APPLICATION_ID {
+                return Err(Error::NoResults {
+                    dir: dir.to_path_buf(),
+                    reason: format!(
+                        "its {DATABASE} is another database (application id {id:#x}, e.g. an \
+                         ibo session file), which is left untouched; choose another results \
+                         folder"
+                    ),
+                });
+            }
+        }
+        connection
+            .pragma_update(None, "application_id", APPLICATION_ID)
             .map_err(|source| Error::Store { file: file.clone(), source })?;
         let store = Self { connection, file };
         store.execute_batch(

@@ -254,6 +254,12 @@ fn bad_configs_are_rejected_with_the_key_and_what_is_allowed() {
             vec!["`baselines.acquisitions`", "include \"ei\""],
         ),
         (TINY.replace("runs = 2\n", ""), vec!["missing field `runs`"]),
+        // Settings of a metric that is not listed are checked too (epsilon = nan used to run
+        // every run and then fail to read its own results).
+        (
+            TINY.replace("regular = { every = 4 }", "regular = { every = 4 }\nrandom = { epsilon = nan }"),
+            vec!["`interaction.random`", "epsilon"],
+        ),
         (TINY.replace("candidates = 32\n", ""), vec!["missing field `candidates`"]),
         (TINY.replace("runs = 2", "runs = 0"), vec!["`runs` = 0", "at least 1"]),
         (TINY.replace("episodes = 12", "episodes = -5"), vec!["`episodes` = -5", "at least 1"]),
@@ -352,4 +358,28 @@ fn a_failing_objective_ends_the_run_with_its_cause() {
         "condition baseline-ei, run 0: evaluation 6 of the failing objective: the simulator crashed"
     );
     assert_eq!(sent, [0, 1, 2, 3, 4]);
+}
+
+/// A results folder that is a file, or whose `results.sqlite` is an ibo session file, is
+/// refused with one clear message and left untouched.
+#[test]
+fn foreign_results_folders_are_refused_untouched() {
+    let dir = fresh_dir("foreign");
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("a-file");
+    std::fs::write(&file, b"x").unwrap();
+    let error = run(&tiny(), &file, &RunOptions::new(1)).unwrap_err().to_string();
+    assert!(error.contains("is a file, not a folder"), "{error}");
+    let session = dir.join("session");
+    std::fs::create_dir_all(&session).unwrap();
+    let database = session.join("results.sqlite");
+    {
+        let c = rusqlite::Connection::open(&database).unwrap();
+        c.pragma_update(None, "application_id", 0x4942_4f31).unwrap();
+        c.execute_batch("CREATE TABLE events (x);").unwrap();
+    }
+    let before = std::fs::read(&database).unwrap();
+    let error = run(&tiny(), &session, &RunOptions::new(1)).unwrap_err().to_string();
+    assert!(error.contains("is another database"), "{error}");
+    assert_eq!(std::fs::read(&database).unwrap(), before);
 }

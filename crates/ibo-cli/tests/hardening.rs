@@ -1,0 +1,100 @@
+//! Bad input at the command line gets a clear error that names the flag, and loses nothing
+//! already recorded: exports never replace a session or another database, absurd durations
+//! and NaN settings are refused before anything runs, and the web library's settings are
+//! named by their flags.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn ibo(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_ibo")).args(args).output().expect("the ibo binary runs")
+}
+
+fn stderr(output: &Output) -> String {
+    String::from_utf8_lossy(&output.stderr).to_string()
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("ibo-cli-hardening-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// A session file with two episodes, written through the library.
+fn session(dir: &std::path::Path) -> PathBuf {
+    use ibo_web::SessionStore;
+    let path = dir.join("s.sqlite");
+    let spec = ibo_web::SpecRequest::default().build().unwrap();
+    let mut store = ibo_web::SqliteStore::create(&path, &spec).unwrap();
+    for episode in 0..2 {
+        let event = ibo_web::Event::Observation {
+            episode,
+            x: vec![0.1; 15],
+            y: 10.0,
+            source: ibo_interactive::Source::Init,
+            seed: 1,
+            evaluation_ms: 0.1,
+        };
+        store.append(&event, "{}").unwrap();
+    }
+    path
+}
+
+/// `ibo session s.sqlite --csv s.sqlite` (and the JSON export, and an export onto another
+/// database) is refused, and the session stays readable with both episodes.
+#[test]
+fn exports_never_replace_a_session_or_a_database() {
+    let dir = temp_dir("exports");
+    let path = session(&dir);
+    let file = path.to_str().unwrap();
+    let before = std::fs::read(&path).unwrap();
+    for flag in ["--csv", "--json"] {
+        let out = ibo(&["session", file, flag, file]);
+        assert!(!out.status.success(), "{flag} onto the session was accepted");
+        assert!(stderr(&out).contains("is the session file"), "{}", stderr(&out));
+        assert_eq!(std::fs::read(&path).unwrap(), before);
+    }
+    let other = dir.join("other.sqlite");
+    std::fs::copy(&path, &other).unwrap();
+    let out = ibo(&["session", file, "--csv", other.to_str().unwrap()]);
+    assert!(stderr(&out).contains("is an SQLite database"), "{}", stderr(&out));
+    let csv = dir.join("out.csv");
+    let out = ibo(&["session", file, "--csv", csv.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert_eq!(std::fs::read_to_string(&csv).unwrap().lines().count(), 3, "header + 2 episodes");
+}
+
+/// Durations too long for the clock and NaN metric settings are errors naming the flag (no
+/// panic, exit status 1), before any objective or server starts.
+#[test]
+fn absurd_values_are_refused_with_their_flag() {
+    let cases: [(&[&str], &str); 4] = [
+        (
+            &["optimize", "--objective-cmd", "cat", "--bounds", "0:1", "--objective-timeout", "1.9e19"],
+            "--objective-timeout",
+        ),
+        (&["serve", "--port", "0", "--epsilon", "nan"], "--epsilon"),
+        (&["serve", "--port", "0", "--session", "/nonexistent-dir/x.sqlite"], "--session"),
+        (&["optimize", "--function", "branin", "--threshold", "nan"], "--threshold"),
+    ];
+    for (args, flag) in cases {
+        let out = ibo(args);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {}", stderr(&out));
+        assert!(stderr(&out).contains(flag), "{args:?}: {}", stderr(&out));
+    }
+}
+
+/// The web library names settings; the CLI names their flags: a resumed session with another
+/// seed is refused with the flag to drop.
+#[test]
+fn settings_are_named_by_their_flags() {
+    let dir = temp_dir("flags");
+    let path = session(&dir);
+    let out = ibo(&["serve", "--port", "0", "--session", path.to_str().unwrap(), "--seed", "3"]);
+    assert!(!out.status.success());
+    let message = stderr(&out);
+    assert!(message.contains("seed 0, not 3") && message.contains("[--seed]"), "{message}");
+    let out = ibo(&["serve", "--port", "0", "--episodes", "0", "--session", dir.join("n.sqlite").to_str().unwrap()]);
+    assert!(stderr(&out).contains("invalid episodes") && stderr(&out).contains("[--episodes]"), "{}", stderr(&out));
+}
