@@ -159,8 +159,11 @@ fn write_export(path: &std::path::Path, session: &std::path::Path, text: &str) -
     let canonical = |p: &std::path::Path| std::fs::canonicalize(p).ok();
     if let (Some(out), Some(session)) = (canonical(path), canonical(session)) {
         let name = session.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
-        let guarded = [session.clone(), session.with_file_name(format!("{name}-wal")),
-            session.with_file_name(format!("{name}-shm"))];
+        let guarded = [
+            session.clone(),
+            session.with_file_name(format!("{name}-wal")),
+            session.with_file_name(format!("{name}-shm")),
+        ];
         if guarded.contains(&out) {
             anyhow::bail!(
                 "{} is the session file (or its journal); write the export to another file",
@@ -181,7 +184,8 @@ fn write_export(path: &std::path::Path, session: &std::path::Path, text: &str) -
         _ => PathBuf::from("."),
     };
     let name = path.file_name().context("the export path names no file")?;
-    let temporary = folder.join(format!(".{}.writing-{}", name.to_string_lossy(), std::process::id()));
+    let temporary =
+        folder.join(format!(".{}.writing-{}", name.to_string_lossy(), std::process::id()));
     std::fs::write(&temporary, text)
         .and_then(|()| std::fs::rename(&temporary, path))
         .inspect_err(|_| {

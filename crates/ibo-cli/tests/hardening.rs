@@ -71,7 +71,15 @@ fn exports_never_replace_a_session_or_a_database() {
 fn absurd_values_are_refused_with_their_flag() {
     let cases: [(&[&str], &str); 4] = [
         (
-            &["optimize", "--objective-cmd", "cat", "--bounds", "0:1", "--objective-timeout", "1.9e19"],
+            &[
+                "optimize",
+                "--objective-cmd",
+                "cat",
+                "--bounds",
+                "0:1",
+                "--objective-timeout",
+                "1.9e19",
+            ],
             "--objective-timeout",
         ),
         (&["serve", "--port", "0", "--epsilon", "nan"], "--epsilon"),
@@ -95,6 +103,18 @@ fn settings_are_named_by_their_flags() {
     assert!(!out.status.success());
     let message = stderr(&out);
     assert!(message.contains("seed 0, not 3") && message.contains("[--seed]"), "{message}");
-    let out = ibo(&["serve", "--port", "0", "--episodes", "0", "--session", dir.join("n.sqlite").to_str().unwrap()]);
-    assert!(stderr(&out).contains("invalid episodes") && stderr(&out).contains("[--episodes]"), "{}", stderr(&out));
+    let out = ibo(&[
+        "serve",
+        "--port",
+        "0",
+        "--episodes",
+        "0",
+        "--session",
+        dir.join("n.sqlite").to_str().unwrap(),
+    ]);
+    assert!(
+        stderr(&out).contains("invalid episodes") && stderr(&out).contains("[--episodes]"),
+        "{}",
+        stderr(&out)
+    );
 }

@@ -33,6 +33,10 @@ use std::time::{Duration, Instant};
 use crate::objective::{EvalContext, Objective, ObjectiveError};
 use serde_json::{Map, Value};
 
+/// The longest answer line read, in bytes: a command that writes more without a newline is
+/// stopped with an error instead of growing this process's memory.
+pub const MAX_LINE_BYTES: usize = 1 << 20;
+
 /// How many of the command's last stderr lines are kept for error messages.
 const STDERR_TAIL_LINES: usize = 10;
 /// Longest stderr or answer line quoted in an error message, in characters.
@@ -387,13 +391,33 @@ impl ExternalObjective {
             return Err(ExternalError::Io(format!("writing the request failed: {error}")));
         }
 
-        match self.answers.recv_timeout(self.timeout) {
-            Ok(Ok(answer)) => parse_answer(&answer),
-            Ok(Err(message)) => Err(ExternalError::Io(message)),
-            Err(RecvTimeoutError::Timeout) => {
-                Err(ExternalError::Timeout { seconds: self.timeout.as_secs_f64() })
+        let answer = match self.answers.recv_timeout(self.timeout) {
+            Ok(Ok(answer)) => answer,
+            Ok(Err(message)) if message == LONG_LINE => {
+                return Err(ExternalError::Garbage {
+                    line: String::new(),
+                    reason: format!(
+                        "the answer is longer than {MAX_LINE_BYTES} bytes without a newline"
+                    ),
+                })
             }
-            Err(RecvTimeoutError::Disconnected) => Err(self.exited()),
+            Ok(Err(message)) => return Err(ExternalError::Io(message)),
+            Err(RecvTimeoutError::Timeout) => {
+                return Err(ExternalError::Timeout { seconds: self.timeout.as_secs_f64() })
+            }
+            Err(RecvTimeoutError::Disconnected) => return Err(self.exited()),
+        };
+        let y = parse_answer(&answer, extra.get("iteration"))?;
+        // A second line right behind the answer would be taken as the next answer: an
+        // unsolicited line is an error now, not an evaluation later.
+        thread::sleep(Duration::from_millis(1));
+        match self.answers.try_recv() {
+            Ok(Ok(line)) => Err(ExternalError::Garbage {
+                line,
+                reason: "it came after the answer, unasked for: one request, one answer line"
+                    .into(),
+            }),
+            _ => Ok(y),
         }
     }
 
@@ -418,6 +442,10 @@ impl ExternalObjective {
         let status = self.wait_with_grace(EXIT_GRACE);
         if status.is_none() {
             self.kill();
+        } else {
+            // The shell exited; what it started in the background (its process group) ends
+            // with the run too.
+            kill_group(self.child.id());
         }
         status
     }
@@ -448,15 +476,7 @@ impl ExternalObjective {
     /// Kills the command's whole process group (the shell and whatever it started), then reaps
     /// the shell. Only called while the shell is not yet reaped, so its pid is still ours.
     fn kill(&mut self) {
-        #[cfg(unix)]
-        {
-            // The shell leads its own process group (see `spawn`), whose id is its pid.
-            let group =
-                i32::try_from(self.child.id()).ok().and_then(rustix::process::Pid::from_raw);
-            if let Some(group) = group {
-                let _ = rustix::process::kill_process_group(group, rustix::process::Signal::KILL);
-            }
-        }
+        kill_group(self.child.id());
         let _ = self.child.kill();
         let _ = self.child.wait();
         self.reaped = true;
@@ -510,14 +530,33 @@ impl Drop for ExternalObjective {
     }
 }
 
+/// Sends SIGKILL to the process group `id` (the shell leads its own group, see `spawn`, whose
+/// id is its pid; the id is not reused while any member lives).
+fn kill_group(id: u32) {
+    #[cfg(unix)]
+    {
+        let group = i32::try_from(id).ok().and_then(rustix::process::Pid::from_raw);
+        if let Some(group) = group {
+            let _ = rustix::process::kill_process_group(group, rustix::process::Signal::KILL);
+        }
+    }
+    #[cfg(not(unix))]
+    let _ = id;
+}
+
 /// Sends every stdout line (without its line ending) until end of file or a read error.
 fn read_stdout(stdout: impl Read, sender: mpsc::Sender<StdoutLine>) {
     let mut reader = BufReader::new(stdout);
     let mut buffer = Vec::new();
     loop {
         buffer.clear();
-        match reader.read_until(b'\n', &mut buffer) {
+        let limit = (MAX_LINE_BYTES + 1) as u64;
+        match (&mut reader).take(limit).read_until(b'\n', &mut buffer) {
             Ok(0) => return,
+            Ok(_) if !buffer.ends_with(b"\n") && buffer.len() > MAX_LINE_BYTES => {
+                let _ = sender.send(Err(LONG_LINE.to_string()));
+                return;
+            }
             Ok(_) => {
                 let line =
                     String::from_utf8_lossy(&buffer).trim_end_matches(['\n', '\r']).to_string();
@@ -532,6 +571,9 @@ fn read_stdout(stdout: impl Read, sender: mpsc::Sender<StdoutLine>) {
         }
     }
 }
+
+/// The reader's message for a line over [`MAX_LINE_BYTES`].
+const LONG_LINE: &str = "LONG_LINE";
 
 /// Passes stderr through to ours, line by line, keeping the last [`STDERR_TAIL_LINES`].
 fn read_stderr(stderr: impl Read, tail: Arc<Mutex<VecDeque<String>>>) {
@@ -558,8 +600,9 @@ fn read_stderr(stderr: impl Read, tail: Arc<Mutex<VecDeque<String>>>) {
     }
 }
 
-/// Parses one answer line: `{"y": <finite number>}` or `{"error": <message>}`.
-fn parse_answer(line: &str) -> Result<f64, ExternalError> {
+/// Parses one answer line: `{"y": <finite number>}` or `{"error": <message>}`. An answer may
+/// echo the request's `"iteration"`, and must match it when it does.
+fn parse_answer(line: &str, iteration: Option<&Value>) -> Result<f64, ExternalError> {
     let garbage = |reason: String| ExternalError::Garbage { line: line.to_string(), reason };
     let value: Value = match serde_json::from_str(line) {
         Ok(value) => value,
@@ -574,6 +617,14 @@ fn parse_answer(line: &str) -> Result<f64, ExternalError> {
     let Value::Object(answer) = value else {
         return Err(garbage(format!("a JSON {}, not an object", json_kind(&value))));
     };
+    if let (Some(echoed), Some(asked)) = (answer.get("iteration"), iteration) {
+        if echoed != asked {
+            return Err(garbage(format!(
+                "it echoes iteration {echoed} to the request of iteration {asked}; answers \
+                 must come in the order of the requests"
+            )));
+        }
+    }
     if let Some(message) = answer.get("error") {
         return Err(ExternalError::Reported(match message {
             Value::String(text) => text.clone(),
@@ -869,14 +920,74 @@ for line in sys.stdin:
     #[test]
     fn parse_answer_cases() {
         // Each expected value is the literal in the answer line.
-        assert!(matches!(parse_answer(r#"{"y": -2.5}"#), Ok(y) if (y + 2.5).abs() < 1e-15));
+        assert!(matches!(parse_answer(r#"{"y": -2.5}"#, None), Ok(y) if (y + 2.5).abs() < 1e-15));
         assert!(
-            matches!(parse_answer(r#"{"y": 3, "note": "ok"}"#), Ok(y) if (y - 3.0).abs() < 1e-15)
+            matches!(parse_answer(r#"{"y": 3, "note": "ok"}"#, None), Ok(y) if (y - 3.0).abs() < 1e-15)
         );
         assert!(
-            matches!(parse_answer(r#"{"error": 42}"#), Err(ExternalError::Reported(m)) if m == "42")
+            matches!(parse_answer(r#"{"error": 42}"#, None), Err(ExternalError::Reported(m)) if m == "42")
         );
-        assert!(matches!(parse_answer(""), Err(ExternalError::Garbage { .. })));
-        assert!(matches!(parse_answer(r#"{"y": "NaN"}"#), Err(ExternalError::Garbage { .. })));
+        assert!(matches!(parse_answer("", None), Err(ExternalError::Garbage { .. })));
+        assert!(matches!(
+            parse_answer(r#"{"y": "NaN"}"#, None),
+            Err(ExternalError::Garbage { .. })
+        ));
+    }
+
+    /// A command that writes without a newline is stopped once the line passes the limit,
+    /// instead of growing memory without bound.
+    #[test]
+    fn an_endless_line_is_stopped_at_the_limit() {
+        let mut objective = spawn("while true; do printf 'xxxxxxxxxxxxxxxx'; done", 20.0);
+        let error = objective.evaluate(&[0.5], &Map::new()).unwrap_err();
+        assert!(error.to_string().contains("longer than 1048576 bytes"), "{error}");
+        assert!(error.ends_objective());
+    }
+
+    /// An objective that prints two lines per request is stopped at the first extra line,
+    /// with the first point's answer taken and nothing paired with the wrong point.
+    #[test]
+    fn an_unsolicited_line_is_an_error_at_once() {
+        let dir = ScriptDir::new("two-lines");
+        let twice = "import json, sys\nfor line in sys.stdin:\n    print(json.dumps({'y': 1}))\n    print(json.dumps({'y': 2}), flush=True)\n";
+        let mut objective = spawn(&dir.python("twice.py", twice), 5.0);
+        let error = objective.evaluate(&[0.5], &Map::new()).unwrap_err();
+        assert!(error.to_string().contains("unasked for"), "{error}");
+    }
+
+    /// An answer may echo `iteration`; an answer that echoes another one is refused.
+    #[test]
+    fn an_echoed_iteration_must_match() {
+        let asked = Value::from(3);
+        assert!(parse_answer(r#"{"y": 1.5, "iteration": 3}"#, Some(&asked)).is_ok());
+        let error = parse_answer(r#"{"y": 1.5, "iteration": 2}"#, Some(&asked)).unwrap_err();
+        assert!(error.to_string().contains("echoes iteration 2"), "{error}");
+    }
+
+    /// What the command started in the background ends with the run: its process group is
+    /// killed when the objective is closed, also after the shell itself exited.
+    #[test]
+    fn the_whole_process_group_ends_with_the_run() {
+        let dir = ScriptDir::new("grandchild");
+        let pid_file = dir.0.join("grandchild.pid");
+        let command = format!(
+            "sleep 300 & echo $! > '{}'; python3 -c \"import sys, json\nfor l in sys.stdin: print(json.dumps({{'y': 1}}), flush=True)\"",
+            pid_file.display()
+        );
+        let mut objective = spawn(&command, 5.0);
+        objective.evaluate(&[0.5], &Map::new()).unwrap();
+        let pid: i32 = std::fs::read_to_string(&pid_file).unwrap().trim().parse().unwrap();
+        objective.close().unwrap();
+        let alive = |pid: i32| {
+            std::path::Path::new(&format!("/proc/{pid}")).exists()
+                && !std::fs::read_to_string(format!("/proc/{pid}/stat"))
+                    .unwrap_or_default()
+                    .contains(") Z ")
+        };
+        let deadline = Instant::now() + Duration::from_secs(5);
+        while alive(pid) && Instant::now() < deadline {
+            thread::sleep(Duration::from_millis(20));
+        }
+        assert!(!alive(pid), "the background sleep {pid} outlived the run");
     }
 }

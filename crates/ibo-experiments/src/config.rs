@@ -387,7 +387,11 @@ impl Experiment {
         ];
         for (table, settings) in unused.into_iter().flatten() {
             if let Err(e) = settings.build() {
-                return Err(bad(&format!("interaction.{table}"), format!("{settings:?}"), e.to_string()));
+                return Err(bad(
+                    &format!("interaction.{table}"),
+                    format!("{settings:?}"),
+                    e.to_string(),
+                ));
             }
         }
         if let Some(regular) = &it.regular {

@@ -257,7 +257,10 @@ fn bad_configs_are_rejected_with_the_key_and_what_is_allowed() {
         // Settings of a metric that is not listed are checked too (epsilon = nan used to run
         // every run and then fail to read its own results).
         (
-            TINY.replace("regular = { every = 4 }", "regular = { every = 4 }\nrandom = { epsilon = nan }"),
+            TINY.replace(
+                "regular = { every = 4 }",
+                "regular = { every = 4 }\nrandom = { epsilon = nan }",
+            ),
             vec!["`interaction.random`", "epsilon"],
         ),
         (TINY.replace("candidates = 32\n", ""), vec!["missing field `candidates`"]),

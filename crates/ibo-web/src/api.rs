@@ -56,6 +56,8 @@ pub struct App {
     pub token: Option<String>,
     /// Accepted `Host` header names when no token is set (DNS-rebinding guard).
     pub allowed_hosts: Vec<String>,
+    /// The port the server listens on (names the token cookie).
+    pub port: u16,
 }
 
 /// A JSON error response.
@@ -82,6 +84,7 @@ pub fn router(app: Arc<App>, body_limit: usize) -> Router {
             error(StatusCode::NOT_FOUND, "no such route; GET /openapi.json lists the API")
         })
         .layer(middleware::from_fn_with_state(app.clone(), guard))
+        .layer(middleware::from_fn(security_headers))
         .layer(DefaultBodyLimit::max(body_limit))
         .with_state(app)
 }
@@ -93,6 +96,20 @@ fn asset(content_type: &'static str, body: &'static str) -> Response {
         (header::X_CONTENT_TYPE_OPTIONS, "nosniff"),
     ];
     (headers, body).into_response()
+}
+
+/// Headers on every response: the page may not be framed by another site (clickjacking), and
+/// no response is sniffed as another type.
+async fn security_headers(request: Request, next: Next) -> Response {
+    let mut response = next.run(request).await;
+    let headers = response.headers_mut();
+    headers.insert(
+        header::CONTENT_SECURITY_POLICY,
+        HeaderValue::from_static("frame-ancestors 'none'"),
+    );
+    headers.insert(header::X_FRAME_OPTIONS, HeaderValue::from_static("DENY"));
+    headers.insert(header::X_CONTENT_TYPE_OPTIONS, HeaderValue::from_static("nosniff"));
+    response
 }
 
 /// Token check (header, `?token=` or cookie) when a token is set; otherwise a `Host` check so
@@ -114,18 +131,23 @@ async fn guard(State(app): State<Arc<App>>, request: Request, next: Next) -> Res
         return next.run(request).await;
     };
     let headers = request.headers();
+    // The scheme is case-insensitive (RFC 9110, 11.1).
     let from_header = headers
         .get(header::AUTHORIZATION)
         .and_then(|v| v.to_str().ok())
-        .and_then(|v| v.strip_prefix("Bearer "))
-        .map(str::to_string);
+        .and_then(|v| v.trim().split_once(' '))
+        .filter(|(scheme, _)| scheme.eq_ignore_ascii_case("bearer"))
+        .map(|(_, token)| token.trim().to_string());
+    // Cookies are shared by every port of a host (RFC 6265, 8.5): the name carries the port,
+    // so that another server on this host never receives this one's token.
+    let cookie_name = format!("{TOKEN_COOKIE}_{}", app.port);
     let from_query = request.uri().query().and_then(|q| query_value(q, "token"));
     let from_cookie = headers
         .get_all(header::COOKIE)
         .iter()
         .filter_map(|v| v.to_str().ok())
         .flat_map(|v| v.split(';'))
-        .find_map(|c| c.trim().strip_prefix(&format!("{TOKEN_COOKIE}=")).map(str::to_string));
+        .find_map(|c| c.trim().strip_prefix(&format!("{cookie_name}=")).map(str::to_string));
     let supplied = [&from_header, &from_query, &from_cookie];
     if !supplied.iter().any(|s| s.as_deref().is_some_and(|s| same_secret(s, token))) {
         return error(
@@ -137,7 +159,7 @@ async fn guard(State(app): State<Arc<App>>, request: Request, next: Next) -> Res
     let set_cookie = from_query.is_some();
     let mut response = next.run(request).await;
     if set_cookie {
-        let cookie = format!("{TOKEN_COOKIE}={token}; Path=/; HttpOnly; SameSite=Strict");
+        let cookie = format!("{cookie_name}={token}; Path=/; HttpOnly; SameSite=Strict");
         if let Ok(value) = HeaderValue::from_str(&cookie) {
             response.headers_mut().insert(header::SET_COOKIE, value);
         }
@@ -276,7 +298,8 @@ async fn answer(
     let is_json = headers
         .get(header::CONTENT_TYPE)
         .and_then(|v| v.to_str().ok())
-        .is_some_and(|v| v.trim().to_ascii_lowercase().starts_with("application/json"));
+        .and_then(|v| v.split(';').next())
+        .is_some_and(|media_type| media_type.trim().eq_ignore_ascii_case("application/json"));
     if !is_json {
         return error(
             StatusCode::UNSUPPORTED_MEDIA_TYPE,

@@ -278,6 +278,8 @@ impl Observer for Recorder {
         }
         link.last_answer = Some((episode, feedback.clone()));
         if *feedback == Feedback::Skip {
+            // The page reads the state right after the reply: it must no longer show the query.
+            link.shared.publish(Phase::Running { episode, source: None, x: None }, None);
             let server_ms =
                 link.pending.as_ref().map_or(0.0, |p| p.received.elapsed().as_secs_f64() * 1e3);
             let outcome =

@@ -163,6 +163,7 @@ impl Server {
             session_info,
             token: options.token.clone(),
             allowed_hosts,
+            port: address.port(),
         });
         let router = api::router(app, options.body_limit);
         let (shutdown, shutdown_signal) = tokio::sync::oneshot::channel::<()>();

@@ -87,6 +87,9 @@ fn bad_answers_change_nothing_and_a_query_is_answered_once() {
     }
     let plain = request(address, "POST", "/api/answer", &[("Content-Type", "text/plain")], b"{}");
     assert_eq!(plain.status, 415, "{}", plain.body);
+    let lookalike =
+        request(address, "POST", "/api/answer", &[("Content-Type", "application/jsonfoo")], b"{}");
+    assert_eq!(lookalike.status, 415, "application/jsonfoo is not JSON: {}", lookalike.body);
     let huge = format!(r#"{{"episode": 3, "pad": "{}"}}"#, "x".repeat(100_000));
     let too_large = post_json(address, "/api/answer", &huge);
     assert_eq!(too_large.status, 413, "{}", too_large.body);
@@ -139,13 +142,25 @@ fn a_token_is_required_on_every_request() {
     let query = get(address, "/?token=s3cret-token");
     assert_eq!(query.status, 200);
     let cookie = query.header("set-cookie").expect("the page sets the token cookie");
+    // The cookie's name carries the port: cookies reach every port of a host (RFC 6265 8.5).
+    let name = format!("ibo_token_{}", address.port());
     assert!(
-        cookie.starts_with("ibo_token=s3cret-token;") && cookie.contains("HttpOnly"),
+        cookie.starts_with(&format!("{name}=s3cret-token;")) && cookie.contains("HttpOnly"),
         "{cookie}"
     );
     let with_cookie =
-        request(address, "GET", "/app.js", &[("Cookie", "ibo_token=s3cret-token")], b"");
+        request(address, "GET", "/app.js", &[("Cookie", &format!("{name}=s3cret-token"))], b"");
     assert_eq!(with_cookie.status, 200);
+    let other_port =
+        request(address, "GET", "/app.js", &[("Cookie", "ibo_token_1=s3cret-token")], b"");
+    assert_eq!(other_port.status, 401, "another port's cookie is not this server's");
+    // The scheme of the Authorization header is case-insensitive (RFC 9110 11.1).
+    let lower =
+        request(address, "GET", "/api/state", &[("Authorization", "bearer s3cret-token")], b"");
+    assert_eq!(lower.status, 200, "{}", lower.body);
+    // No page of this server may be framed by another site.
+    assert_eq!(query.header("content-security-policy"), Some("frame-ancestors 'none'"));
+    assert_eq!(query.header("x-frame-options"), Some("DENY"));
     let post =
         request(address, "POST", "/api/answer", &[("Content-Type", "application/json")], b"{}");
     assert_eq!(post.status, 401);
@@ -330,5 +345,28 @@ fn a_failing_objective_stops_the_session_and_loses_nothing() {
         resumed["history"].as_array().unwrap()[..2],
         state["history"].as_array().unwrap()[..2]
     );
+    server.shutdown();
+}
+
+/// Right after the 200 for a skip, the state no longer shows the skipped query (it used to in
+/// 6 of 10 tries: the reply went out before the state changed).
+#[test]
+fn after_a_skip_the_state_shows_no_stale_query() {
+    let (server, _) = start("skip-state", 20);
+    let address = server.address();
+    for _ in 0..5 {
+        let state = wait_for_query(address);
+        let episode = state["status"]["query"]["episode"].as_u64().unwrap();
+        let skip = ibo_interactive::Feedback::Skip;
+        let response = post_json(address, "/api/answer", &answer_body(episode, &skip));
+        assert_eq!(response.status, 200, "{}", response.body);
+        let now = get(address, "/api/state").json();
+        let shown = now["status"]["query"]["episode"].as_u64();
+        assert!(
+            now["status"]["phase"] != "waiting" || shown != Some(episode),
+            "the skipped query {episode} is still shown: {}",
+            now["status"]
+        );
+    }
     server.shutdown();
 }
