@@ -43,6 +43,12 @@ echo "== schemathesis $ST_VERSION against ${url}openapi.json"
 
 # (d) Every check, bounded examples; run in the temp dir so .hypothesis/.schemathesis stay out
 # of the repo. The SSE stream /api/events needs the request timeout.
+# A valid-looking answer can still be refused for what the schema cannot say: 409 when no
+# query of that episode is open, 422 when x_user has the wrong length or leaves the bounds.
+cat >"$tmp/schemathesis.toml" <<'TOML'
+[checks.positive_data_acceptance]
+expected-statuses = ["2xx", "401", "404", "409", "422"]
+TOML
 status=0
 (cd "$tmp" && "$st" run "${url}openapi.json" --checks all --max-examples 50 \
     --request-timeout 5 --no-color "$@") || status=$?

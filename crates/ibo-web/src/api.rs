@@ -12,7 +12,7 @@ use crate::spec::SessionSpec;
 use crate::store::StoreInfo;
 use axum::body::Bytes;
 use axum::extract::rejection::BytesRejection;
-use axum::extract::{DefaultBodyLimit, Path, Query, Request, State};
+use axum::extract::{DefaultBodyLimit, Path, Request, State};
 use axum::http::{header, HeaderMap, HeaderValue, StatusCode};
 use axum::middleware::{self, Next};
 use axum::response::sse::{Event as SseEvent, KeepAlive, Sse};
@@ -82,6 +82,12 @@ pub fn router(app: Arc<App>, body_limit: usize) -> Router {
         .route("/api/export", get(export_session))
         .fallback(|| async {
             error(StatusCode::NOT_FOUND, "no such route; GET /openapi.json lists the API")
+        })
+        .method_not_allowed_fallback(|| async {
+            error(
+                StatusCode::METHOD_NOT_ALLOWED,
+                "this route does not take that method; GET /openapi.json lists the API",
+            )
         })
         .layer(middleware::from_fn_with_state(app.clone(), guard))
         .layer(middleware::from_fn(security_headers))
@@ -230,7 +236,15 @@ async fn episodes(State(app): State<Arc<App>>) -> Response {
 }
 
 fn find_row(app: &App, text: &str) -> Result<crate::view::EpisodeRow, Response> {
+    let digits = !text.is_empty() && text.bytes().all(|b| b.is_ascii_digit());
     let Ok(index) = text.parse::<usize>() else {
+        if digits {
+            // A whole number too large for this machine: no such episode has run.
+            return Err(error(
+                StatusCode::NOT_FOUND,
+                format!("episode {text} has not run yet; GET /api/episodes lists them"),
+            ));
+        }
         return Err(error(
             StatusCode::BAD_REQUEST,
             format!("'{text}' is not an episode number; episodes are 0, 1, 2, ..."),
@@ -374,16 +388,22 @@ fn check_open(app: &App, episode: usize) -> Result<(), Response> {
     }
 }
 
-#[derive(Debug, Deserialize)]
-struct ExportQuery {
-    format: Option<String>,
-}
-
 async fn export_session(
     State(app): State<Arc<App>>,
-    query: Result<Query<ExportQuery>, axum::extract::rejection::QueryRejection>,
+    axum::extract::RawQuery(query): axum::extract::RawQuery,
 ) -> Response {
-    let format = query.ok().and_then(|q| q.0.format).unwrap_or_else(|| "json".into());
+    let formats: Vec<String> = query
+        .as_deref()
+        .unwrap_or("")
+        .split('&')
+        .filter_map(|pair| pair.split_once('=').or(Some((pair, ""))))
+        .filter(|(key, _)| *key == "format")
+        .map(|(_, value)| value.to_string())
+        .collect();
+    if formats.len() > 1 {
+        return error(StatusCode::BAD_REQUEST, "give format once: ?format=json or ?format=csv");
+    }
+    let format = formats.into_iter().next().unwrap_or_else(|| "json".into());
     let view = app.shared.view.read().expect("view lock");
     match format.as_str() {
         "json" => Json(export::json(&app.spec, &app.info, &view.events)).into_response(),
