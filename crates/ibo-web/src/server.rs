@@ -9,7 +9,6 @@ use crate::replay::{restore, Restored};
 use crate::spec::SpecRequest;
 use crate::sqlite::SqliteStore;
 use crate::store::SessionStore;
-use axum::serve::ListenerExt;
 use serde_json::json;
 use std::net::{IpAddr, Ipv4Addr, SocketAddr};
 use std::path::PathBuf;
@@ -91,6 +90,32 @@ impl ServeOptions {
             return Err(invalid(Setting::BodyLimit, "must be at least 1024 bytes"));
         }
         Ok(ip)
+    }
+}
+
+/// How long a client may take to send a request's head (also while a kept-alive connection
+/// waits for its next request): a slow or idle connection is closed after this.
+pub const HEADER_READ_TIMEOUT: Duration = Duration::from_secs(10);
+
+/// Accepts connections until the task is dropped; each is served by hyper's HTTP/1 with
+/// [`HEADER_READ_TIMEOUT`], no Nagle delay on the small JSON replies.
+async fn serve_connections(listener: tokio::net::TcpListener, router: axum::Router) {
+    use hyper_util::rt::{TokioIo, TokioTimer};
+    loop {
+        let Ok((tcp, _)) = listener.accept().await else {
+            tokio::time::sleep(Duration::from_millis(10)).await; // out of descriptors: retry
+            continue;
+        };
+        let _ = tcp.set_nodelay(true);
+        let service = hyper_util::service::TowerToHyperService::new(router.clone());
+        tokio::spawn(async move {
+            let _ = hyper::server::conn::http1::Builder::new()
+                .timer(TokioTimer::new())
+                .header_read_timeout(HEADER_READ_TIMEOUT)
+                .serve_connection(TokioIo::new(tcp), service)
+                .with_upgrades()
+                .await;
+        });
     }
 }
 
@@ -185,11 +210,7 @@ impl Server {
                             return;
                         }
                     };
-                    // No Nagle delay on the small JSON replies.
-                    let listener = listener.tap_io(|tcp| {
-                        let _ = tcp.set_nodelay(true);
-                    });
-                    let serve = axum::serve(listener, router);
+                    let serve = serve_connections(listener, router);
                     let ctrl_c = async {
                         if handle_ctrl_c {
                             let _ = tokio::signal::ctrl_c().await;
@@ -198,9 +219,7 @@ impl Server {
                         }
                     };
                     tokio::select! {
-                        result = serve => if let Err(error) = result {
-                            eprintln!("error: the HTTP server stopped: {error}");
-                        },
+                        () = serve => {},
                         _ = shutdown_signal => {},
                         _ = ctrl_c => {},
                     }

@@ -370,3 +370,56 @@ fn after_a_skip_the_state_shows_no_stale_query() {
     }
     server.shutdown();
 }
+
+/// Idle and slow connections are closed: one that sends nothing, one that sends its request
+/// head a byte at a time, and a kept-alive one that waits after its first request (9 of 9 such
+/// connections were still open after 45 s). The live event stream stays open.
+#[test]
+fn slow_and_idle_connections_are_closed() {
+    use std::io::{Read, Write};
+    use std::net::TcpStream;
+    use std::time::Duration;
+    let (server, _) = start("idle", 6);
+    let address = server.address();
+    let closed_within = |mut stream: TcpStream, seconds: u64| -> bool {
+        stream.set_read_timeout(Some(Duration::from_secs(seconds))).unwrap();
+        let mut buffer = [0u8; 4096];
+        loop {
+            match stream.read(&mut buffer) {
+                Ok(0) => return true,
+                Ok(_) => continue,
+                Err(_) => return false, // timed out: still open
+            }
+        }
+    };
+    let idle = TcpStream::connect(address).unwrap();
+    let slow = TcpStream::connect(address).unwrap();
+    let kept_alive = TcpStream::connect(address).unwrap();
+    let events = TcpStream::connect(address).unwrap();
+    let host = format!("Host: 127.0.0.1:{}\r\n", address.port());
+    (&kept_alive).write_all(format!("GET /api/state HTTP/1.1\r\n{host}\r\n").as_bytes()).unwrap();
+    (&events).write_all(format!("GET /api/events HTTP/1.1\r\n{host}\r\n").as_bytes()).unwrap();
+    let trickle = std::thread::spawn({
+        let slow = slow.try_clone().unwrap();
+        move || {
+            for byte in b"GET /api/state HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Slow: aaaaaaaaaaaaaaaaaaaa" {
+                if (&slow).write_all(&[*byte]).is_err() {
+                    return;
+                }
+                std::thread::sleep(Duration::from_millis(500));
+            }
+        }
+    });
+    let checks = [("idle", idle), ("slow", slow), ("kept alive", kept_alive)];
+    let handles: Vec<_> = checks
+        .into_iter()
+        .map(|(name, stream)| std::thread::spawn(move || (name, closed_within(stream, 25))))
+        .collect();
+    for handle in handles {
+        let (name, closed) = handle.join().unwrap();
+        assert!(closed, "the {name} connection is still open after 25 s");
+    }
+    let _ = trickle.join();
+    assert!(!closed_within(events, 12), "the event stream was closed while in use");
+    server.shutdown();
+}
