@@ -8,7 +8,8 @@ pub enum Error {
     #[error("the search space needs at least one parameter")]
     EmptySpace,
     #[error(
-        "parameter '{name}': bounds must be finite with lower < upper, got [{lower}, {upper}]; \
+        "parameter '{name}': bounds must be finite with lower < upper and a finite width, got \
+         [{lower}, {upper}]; \
          give each parameter a finite range such as 0:1"
     )]
     /// A parameter's bounds are not finite with lower < upper.

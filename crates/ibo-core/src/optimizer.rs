@@ -169,14 +169,35 @@ pub struct Optimizer {
     model: Option<Model>,
 }
 
-/// Standardization `(offset, scale)` of values: mean and sample standard deviation, scale 1
-/// when the values are (numerically) constant.
+/// Standardization `(offset, scale)` of values: mean and (population) standard deviation, so
+/// that the model sees the same targets whatever the objective's units. Values of any finite
+/// magnitude work; a spread below 1e-12 of the values' magnitude counts as none and the
+/// scale is that floor (relative to the values, so 1e-13-sized objectives are modelled as well
+/// as 1-sized ones; all zeros give scale 1).
 fn standardization(values: &[f64]) -> (f64, f64) {
     let n = values.len() as f64;
-    let mean = values.iter().sum::<f64>() / n;
-    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
-    let sd = var.sqrt();
-    let scale = if sd > 1e-12 * mean.abs().max(1.0) { sd } else { 1.0 };
+    let largest = values.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    // Work in units of a power of two near the largest magnitude: dividing by it is exact, so
+    // the targets are bit for bit those of the values times any power of two, and neither the
+    // sums nor the squares overflow or underflow, from 1e-300 to 1e300.
+    let unit = if largest > 0.0 && largest.is_finite() {
+        2f64.powi(largest.log2().floor() as i32)
+    } else {
+        1.0
+    };
+    let mean = values.iter().map(|v| v / unit).sum::<f64>() / n;
+    let var = values.iter().map(|v| (v / unit - mean).powi(2)).sum::<f64>() / n;
+    let (mean, sd) = (mean * unit, var.sqrt() * unit);
+    // A spread below the floor is rounding noise: scale by the floor, so that targets stay
+    // near 0 (a 1-ulp offset of 1e308 would otherwise become a target of 1e292).
+    let floor = 1e-12 * mean.abs();
+    let scale = if sd > 0.0 && sd > floor {
+        sd
+    } else if floor > 0.0 {
+        floor
+    } else {
+        1.0
+    };
     (mean, scale)
 }
 

@@ -56,7 +56,10 @@ impl Space {
             return Err(Error::EmptySpace);
         }
         for (i, p) in parameters.iter().enumerate() {
-            if !(p.lower.is_finite() && p.upper.is_finite() && p.lower < p.upper) {
+            // The width must be finite too: -1e308:1e308 has none.
+            if !(p.lower.is_finite() && p.upper.is_finite() && p.lower < p.upper)
+                || !p.width().is_finite()
+            {
                 return Err(Error::InvalidBounds {
                     name: p.name.clone(),
                     lower: p.lower,

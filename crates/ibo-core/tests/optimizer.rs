@@ -126,3 +126,63 @@ fn tell_without_ask_and_direction() {
     assert!((max.best().unwrap().y - 3.0).abs() < 1e-15);
     assert!((min.best().unwrap().y + 2.0).abs() < 1e-15);
 }
+
+/// The points asked of `scale * sum((x - 0.3)^2) + offset` on [0, 1]^2 over 25 evaluations.
+fn scaled_run(scale: f64, offset: f64) -> (Vec<Vec<f64>>, Vec<f64>) {
+    let mut c = OptimizerConfig::new(Space::from_bounds(&[(0.0, 1.0), (0.0, 1.0)]).unwrap());
+    c.direction = Direction::Minimize;
+    c.initial_points = 5;
+    c.seed = 3;
+    let mut opt = Optimizer::new(c).unwrap();
+    let mut points = Vec::new();
+    for _ in 0..25 {
+        let x = opt.ask().unwrap();
+        let y = scale * x.iter().map(|v| (v - 0.3) * (v - 0.3)).sum::<f64>() + offset;
+        opt.tell(&x, y).unwrap();
+        points.push(x);
+    }
+    (points, opt.best().unwrap().x.clone())
+}
+
+/// Results do not depend on the objective's units. Scaling by a power of two is exact in
+/// floating point, so from 2^-996 (1.5e-300) to 2^996 (6.7e299) every asked point is the
+/// same bit for bit. Any other scale, with an offset, ends as close to the optimum (0.3, 0.3)
+/// as the unscaled run (it used to stay at an initial point for 1e-13 and 1e160, whose
+/// standardization hit an absolute floor or overflowed).
+#[test]
+fn results_do_not_depend_on_the_units_of_y() {
+    let (reference, best) = scaled_run(1.0, 0.0);
+    for k in [-996, -300, -40, 40, 300, 996] {
+        let (points, _) = scaled_run(2f64.powi(k), 0.0);
+        assert_eq!(points, reference, "scale 2^{k}");
+    }
+    let distance = |x: &[f64]| ((x[0] - 0.3).powi(2) + (x[1] - 0.3).powi(2)).sqrt();
+    assert!(distance(&best) < 0.02, "the unscaled run ends {} away", distance(&best));
+    for scale in [1e-300, 1e-13, 1e-11, 7.3, 1e160, 1e300] {
+        for offset in [0.0, -3.0 * scale, 1e3 * scale] {
+            let (_, best) = scaled_run(scale, offset);
+            assert!(
+                distance(&best) < 0.02,
+                "scale {scale:e}, offset {offset:e}: the best point is {} from the optimum",
+                distance(&best)
+            );
+        }
+    }
+}
+
+/// Constant values, and values near the largest float, are modelled (the GP sees zeros, or
+/// values in units of the largest magnitude) instead of aborting the ask.
+#[test]
+fn constant_and_huge_values_do_not_abort() {
+    for value in [5.0, 0.0, -1e308, 1.7e308] {
+        let mut c = OptimizerConfig::new(Space::from_bounds(&[(0.0, 1.0), (0.0, 1.0)]).unwrap());
+        c.initial_points = 3;
+        let mut opt = Optimizer::new(c).unwrap();
+        for _ in 0..8 {
+            let x = opt.ask().unwrap_or_else(|e| panic!("y = {value:e}: {e}"));
+            opt.tell(&x, value).unwrap();
+        }
+    }
+    let wide = Space::from_bounds(&[(-1e308, 1e308)]);
+    assert!(wide.unwrap_err().to_string().contains("finite width"));
+}

@@ -402,7 +402,9 @@ fn slow_and_idle_connections_are_closed() {
     let trickle = std::thread::spawn({
         let slow = slow.try_clone().unwrap();
         move || {
-            for byte in b"GET /api/state HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Slow: aaaaaaaaaaaaaaaaaaaa" {
+            for byte in
+                b"GET /api/state HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Slow: aaaaaaaaaaaaaaaaaaaa"
+            {
                 if (&slow).write_all(&[*byte]).is_err() {
                     return;
                 }
