@@ -57,8 +57,10 @@ impl Space {
         }
         for (i, p) in parameters.iter().enumerate() {
             // The width must be finite too: -1e308:1e308 has none.
-            if !(p.lower.is_finite() && p.upper.is_finite() && p.lower < p.upper)
-                || !p.width().is_finite()
+            if !(p.lower.is_finite()
+                && p.upper.is_finite()
+                && p.lower < p.upper
+                && p.width().is_finite())
             {
                 return Err(Error::InvalidBounds {
                     name: p.name.clone(),
