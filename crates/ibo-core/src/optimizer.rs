@@ -457,8 +457,9 @@ impl Optimizer {
         let mut best_point = candidates[order[0] * dim..(order[0] + 1) * dim].to_vec();
         let mut best_score = scores[order[0]];
         if self.config.polish_starts == 0 || self.config.polish_iterations == 0 {
-            return best_point;
+            return self.unobserved(best_point, &candidates, &order, dim, &[]);
         }
+        let mut polished = Vec::new();
         let options = LbfgsOptions {
             max_iterations: self.config.polish_iterations,
             max_evaluations: 2 * self.config.polish_iterations + 1,
@@ -489,9 +490,46 @@ impl Optimizer {
             let r = minimize(objective, start, &polish_box, options);
             if -r.value > best_score {
                 best_score = -r.value;
-                best_point = r.x;
+                best_point = r.x.clone();
             }
+            polished.push((-r.value, r.x));
         }
-        best_point
+        polished.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let polished: Vec<Vec<f64>> = polished.into_iter().map(|(_, x)| x).collect();
+        self.unobserved(best_point, &candidates, &order, dim, &polished)
+    }
+
+    /// `best` unless it repeats an observation (within [`DUPLICATE_TOLERANCE`] of the unit
+    /// cube in every coordinate), as it does on a flat or very noisy objective where every
+    /// polished start runs into the same corner: then the best-scoring point that is new, first
+    /// among the `polished` ones, then among the candidates in score `order`.
+    fn unobserved(
+        &self,
+        best: Vec<f64>,
+        candidates: &[f64],
+        order: &[usize],
+        dim: usize,
+        polished: &[Vec<f64>],
+    ) -> Vec<f64> {
+        let observed: Vec<Vec<f64>> =
+            self.observations.iter().map(|o| self.config.space.to_unit(&o.x)).collect();
+        let new = |u: &[f64]| {
+            !observed
+                .iter()
+                .any(|o| o.iter().zip(u).all(|(a, b)| (a - b).abs() <= DUPLICATE_TOLERANCE))
+        };
+        if new(&best) {
+            return best;
+        }
+        polished
+            .iter()
+            .map(Vec::as_slice)
+            .chain(order.iter().map(|&i| &candidates[i * dim..(i + 1) * dim]))
+            .find(|u| new(u))
+            .map(<[f64]>::to_vec)
+            .unwrap_or(best)
     }
 }
+
+/// Two points closer than this in every unit-cube coordinate are the same observation.
+pub const DUPLICATE_TOLERANCE: f64 = 1e-9;

@@ -186,3 +186,20 @@ fn constant_and_huge_values_do_not_abort() {
     let wide = Space::from_bounds(&[(-1e308, 1e308)]);
     assert!(wide.unwrap_err().to_string().contains("finite width"));
 }
+
+/// On a flat objective no ask repeats an observation (46 of 60 asks used to re-evaluate the
+/// same 4 corners): the design's points and every later one are distinct.
+#[test]
+fn a_flat_objective_gets_no_repeated_asks() {
+    let mut c = OptimizerConfig::new(Space::from_bounds(&[(0.0, 1.0), (0.0, 1.0)]).unwrap());
+    c.initial_points = 5;
+    let mut opt = Optimizer::new(c).unwrap();
+    let mut asked: Vec<Vec<f64>> = Vec::new();
+    for _ in 0..40 {
+        let x = opt.ask().unwrap();
+        let repeated = asked.iter().any(|a| a.iter().zip(&x).all(|(p, q)| (p - q).abs() <= 1e-9));
+        assert!(!repeated, "ask {} repeats {x:?}", asked.len());
+        opt.tell(&x, 7.0).unwrap();
+        asked.push(x);
+    }
+}
