@@ -990,4 +990,28 @@ for line in sys.stdin:
         }
         assert!(!alive(pid), "the background sleep {pid} outlived the run");
     }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(512))]
+        /// Fuzzing the JSON-lines reader: any answer text, with or without an iteration to
+        /// match, is parsed without a panic, and only a finite `y` is ever accepted.
+        #[test]
+        fn any_answer_line_parses_without_panic(line in ".{0,200}", iteration in proptest::option::of(0u64..100)) {
+            let asked = iteration.map(Value::from);
+            if let Ok(y) = parse_answer(&line, asked.as_ref()) {
+                proptest::prop_assert!(y.is_finite());
+            }
+        }
+
+        /// Any bytes on the command's stdout become lines no longer than the limit, or one
+        /// error, without a panic.
+        #[test]
+        fn any_stdout_bytes_are_read_without_panic(bytes in proptest::collection::vec(proptest::prelude::any::<u8>(), 0..2000)) {
+            let (sender, receiver) = mpsc::channel();
+            read_stdout(std::io::Cursor::new(bytes), sender);
+            for line in receiver.try_iter().flatten() {
+                proptest::prop_assert!(line.len() <= 3 * MAX_LINE_BYTES);
+            }
+        }
+    }
 }

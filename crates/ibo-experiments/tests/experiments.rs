@@ -386,3 +386,31 @@ fn foreign_results_folders_are_refused_untouched() {
     assert!(error.contains("is another database"), "{error}");
     assert_eq!(std::fs::read(&database).unwrap(), before);
 }
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(512))]
+    /// Fuzzing the config parser: the tiny config with characters replaced anywhere, or any
+    /// text, is accepted or refused with a message, never a panic; an accepted config holds
+    /// only valid settings (it builds every condition's session).
+    #[test]
+    fn any_config_text_is_parsed_without_panic(
+        edits in proptest::collection::vec((0usize..2000, proptest::char::any()), 0..4),
+        text in ".{0,120}",
+    ) {
+        let mut config: Vec<char> = TINY.chars().collect();
+        for (at, c) in edits {
+            let at = at % config.len();
+            config[at] = c;
+        }
+        let config: String = config.into_iter().collect();
+        for candidate in [config.as_str(), text.as_str()] {
+            if let Ok(experiment) = Experiment::from_toml(candidate, "fuzz.toml") {
+                let space = experiment.problem().space();
+                for condition in &experiment.conditions {
+                    let session = ibo_experiments::runner::session_config(&experiment, &space, condition, 1);
+                    proptest::prop_assert!(ibo_interactive::InteractiveOptimizer::new(session).is_ok());
+                }
+            }
+        }
+    }
+}

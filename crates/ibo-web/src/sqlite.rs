@@ -668,4 +668,59 @@ mod tests {
             "{leftovers:?}"
         );
     }
+
+    /// A damaged header that leaves the file readable but not writable (the write-version
+    /// byte, offset 18, raised above 2) is refused at open, untouched; it used to start and
+    /// fail at the first write with 503 "readonly database".
+    #[test]
+    fn a_header_that_forbids_writing_is_refused_at_open() {
+        let path = temp_path("readonly-header");
+        let spec = SpecRequest::default().build().unwrap();
+        {
+            let mut store = SqliteStore::create(&path, &spec).unwrap();
+            store.append(&observation(0), "{}").unwrap();
+        }
+        let mut bytes = std::fs::read(&path).unwrap();
+        bytes[18] = 3;
+        std::fs::write(&path, &bytes).unwrap();
+        let error = SqliteStore::open(&path).err().expect("refused").to_string();
+        assert!(error.contains("read-only"), "{error}");
+        assert_eq!(std::fs::read(&path).unwrap(), bytes, "a refused file was changed");
+        assert_eq!(SqliteStore::inspect(&path).unwrap().events().unwrap().len(), 1);
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+        /// Fuzzing the session opener: a session file with bytes changed anywhere is opened or
+        /// refused without a panic; a refused file is left as it was, and an opened one holds
+        /// no event the original did not.
+        #[test]
+        fn damaged_files_are_opened_or_refused_never_panicking(
+            flips in proptest::collection::vec((0usize..1 << 20, 1u8..=255), 1..6)
+        ) {
+            use std::sync::OnceLock;
+            static TEMPLATE: OnceLock<Vec<u8>> = OnceLock::new();
+            let template = TEMPLATE.get_or_init(|| {
+                let path = temp_path("fuzz-template");
+                let spec = SpecRequest::default().build().unwrap();
+                let mut store = SqliteStore::create(&path, &spec).unwrap();
+                for episode in 0..20 {
+                    store.append(&observation(episode), "{}").unwrap();
+                }
+                drop(store);
+                std::fs::read(&path).unwrap()
+            });
+            let mut bytes = template.clone();
+            for (at, mask) in flips {
+                let at = at % bytes.len();
+                bytes[at] ^= mask;
+            }
+            let path = temp_path("fuzz-case");
+            std::fs::write(&path, &bytes).unwrap();
+            match SqliteStore::open(&path) {
+                Ok(store) => proptest::prop_assert!(store.events().unwrap().len() <= 20),
+                Err(_) => proptest::prop_assert_eq!(std::fs::read(&path).unwrap(), bytes),
+            }
+        }
+    }
 }
