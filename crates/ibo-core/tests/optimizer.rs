@@ -203,3 +203,24 @@ fn a_flat_objective_gets_no_repeated_asks() {
         asked.push(x);
     }
 }
+
+/// Maximizing `s * x0` on [-1, 1]^2 sends no BO ask to the worst edge x0 = -1, at any scale
+/// (9 of 20 asks went there for extreme scales, whose standardization failed).
+#[test]
+fn a_linear_objective_is_climbed_at_any_scale() {
+    for scale in [1e-300, 1e-13, 1.0, 1e160, 1e300] {
+        let mut c = OptimizerConfig::new(Space::from_bounds(&[(-1.0, 1.0), (-1.0, 1.0)]).unwrap());
+        c.initial_points = 10;
+        let mut opt = Optimizer::new(c).unwrap();
+        let mut worst = 0;
+        for i in 0..20 {
+            let x = opt.ask().unwrap();
+            if i >= 10 && x[0] < -0.99 {
+                worst += 1;
+            }
+            opt.tell(&x, scale * x[0]).unwrap();
+        }
+        assert_eq!(worst, 0, "scale {scale:e}: {worst} BO asks at the worst edge");
+        assert!(opt.best().unwrap().x[0] > 0.99, "scale {scale:e}");
+    }
+}
