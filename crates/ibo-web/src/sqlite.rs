@@ -348,8 +348,8 @@ fn inspect(path: &Path, connection: &Connection) -> Result<Inspected> {
         let intact = |what: String| Error::Corrupt {
             path: path_buf.clone(),
             reason: format!(
-                "{what}; events 1 to {index} are intact (recover them with `ibo session FILE \
-                 --json OUT` from a copy made before this file was damaged, or restore a backup)"
+                "{what}; events 1 to {index} are intact (restore a backup of the file, or read \
+                 them with `sqlite3 FILE \"SELECT body FROM events WHERE seq <= {index}\"`)"
             ),
         };
         if seq != index as i64 + 1 {
