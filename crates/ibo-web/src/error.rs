@@ -128,9 +128,6 @@ pub enum Error {
         #[source]
         source: std::io::Error,
     },
-    /// The episode's return could not be obtained from a plugged-in evaluator.
-    #[error("the episode could not be evaluated: {0}")]
-    Evaluation(String),
     /// SQLite failed (disk full, I/O error).
     #[error("session file {path}: {source}; check the disk and the file's permissions")]
     Sqlite {
