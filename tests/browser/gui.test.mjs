@@ -80,6 +80,19 @@ function representationMismatch(page) {
   });
 }
 
+// Every page error and console error of `page`, to assert that there are none. `allowed`
+// lists console messages a test provokes on purpose (a refused request it sends itself).
+function watch(page, allowed = []) {
+  const problems = [];
+  page.on('pageerror', (error) => problems.push(`page error: ${error.message}`));
+  page.on('console', (message) => {
+    if (message.type() !== 'error') return;
+    const text = `${message.text()} (${message.location().url || 'page'})`;
+    if (!allowed.some((pattern) => pattern.test(text))) problems.push(`console error: ${text}`);
+  });
+  return problems;
+}
+
 before(async () => {
   context = await chromium.launchPersistentContext(join(scratch, 'profile'), {
     executablePath: '/usr/bin/chromium',
@@ -100,6 +113,7 @@ test('a person shapes the best CartPole policy, marks a parameter preferred and 
   const { url, child } = await serve(['--env', 'cartpole', '--every', '4', '--init', '4', '--episodes', '40', '--session', session]);
   try {
     const page = await context.newPage();
+    const problems = watch(page);
     await page.goto(url);
     await waitForQuery(page);
     await page.waitForFunction(() => window.ibo.shown, null, { timeout: 30000 });
@@ -146,6 +160,7 @@ test('a person shapes the best CartPole policy, marks a parameter preferred and 
 
     // A second tab sees the same state; answering the answered query again is refused (409).
     const second = await context.newPage();
+    const secondProblems = watch(second, [/status of 409.*api\/answer/]);
     await second.goto(url);
     await second.waitForFunction((n) => window.ibo.history.length > n, query.episode);
     const same = await second.evaluate((n) => window.ibo.history[n], query.episode);
@@ -157,6 +172,8 @@ test('a person shapes the best CartPole policy, marks a parameter preferred and 
     }, query.episode);
     assert.equal(status.status, 409, JSON.stringify(status.body));
     assert.match(status.body.error, /not open|no query is open/);
+    assert.deepEqual(problems, [], 'the first tab had no page or console error');
+    assert.deepEqual(secondProblems, [], 'the second tab had no page or console error');
   } finally {
     await stop(child);
   }
@@ -168,6 +185,7 @@ for (const env of ['panda', 'reacher']) {
     const { url, child } = await serve(['--env', env, '--every', '3', '--init', '3', '--session', session]);
     try {
       const page = await context.newPage();
+      const problems = watch(page);
       await page.goto(url);
       await waitForQuery(page);
       await page.waitForFunction(() => window.ibo.shown, null, { timeout: 30000 });
@@ -176,6 +194,7 @@ for (const env of ['panda', 'reacher']) {
       await dragSlider(page, 1, 0.9);
       await page.waitForTimeout(2500);
       await page.screenshot({ path: join(artifacts, `4-${env}-query.png`), fullPage: true });
+      assert.deepEqual(problems, [], `the ${env} page had no page or console error`);
     } finally {
       await stop(child);
     }

@@ -191,7 +191,7 @@ function drawScene(rollout, stepIndex) {
   }
   const trace = rollout.trace;
   const steps = trace.steps;
-  const k = Math.min(stepIndex, steps.length);
+  const k = Math.max(0, Math.min(stepIndex, steps.length));
   const state = k === 0 ? trace.initial_state : steps[k - 1].state;
   const env = app.session.env;
   if (env === 'cartpole') drawCartpole(ctx, width, height, trace, state);
@@ -321,7 +321,8 @@ function animate(rollout, caption) {
   const steps = rollout.trace.steps.length;
   const period = rollout.trace.control_period * 1000;
   const tick = (now) => {
-    const k = Math.min(steps, Math.floor((now - app.animation.start) / period));
+    // A frame's timestamp can precede the start taken just before it was requested.
+    const k = Math.max(0, Math.min(steps, Math.floor((now - app.animation.start) / period)));
     drawScene(rollout, k);
     drawPreview();
     if (k < steps) app.animation.frame = requestAnimationFrame(tick);
