@@ -146,9 +146,10 @@ fn scaled_run(scale: f64, offset: f64) -> (Vec<Vec<f64>>, Vec<f64>) {
 
 /// Results do not depend on the objective's units. Scaling by a power of two is exact in
 /// floating point, so from 2^-996 (1.5e-300) to 2^996 (6.7e299) every asked point is the
-/// same bit for bit. Any other scale, with an offset, ends as close to the optimum (0.3, 0.3)
-/// as the unscaled run (it used to stay at an initial point for 1e-13 and 1e160, whose
-/// standardization hit an absolute floor or overflowed).
+/// same bit for bit. With any other scale and an offset, every one of the 25 asked points is
+/// the unscaled run's to within 1e-5 of the box, and the run ends as close to the optimum
+/// (0.3, 0.3). It used to stay at an initial point for 1e-13 and 1e160, whose standardization
+/// hit an absolute floor or overflowed.
 #[test]
 fn results_do_not_depend_on_the_units_of_y() {
     let (reference, best) = scaled_run(1.0, 0.0);
@@ -160,7 +161,18 @@ fn results_do_not_depend_on_the_units_of_y() {
     assert!(distance(&best) < 0.02, "the unscaled run ends {} away", distance(&best));
     for scale in [1e-300, 1e-13, 1e-11, 7.3, 1e160, 1e300] {
         for offset in [0.0, -3.0 * scale, 1e3 * scale] {
-            let (_, best) = scaled_run(scale, offset);
+            let (points, best) = scaled_run(scale, offset);
+            let deviation = points
+                .iter()
+                .zip(&reference)
+                .flat_map(|(p, q)| p.iter().zip(q).map(|(a, b)| (a - b).abs()))
+                .fold(0.0f64, f64::max);
+            // Rounding of the standardized targets (1e-16) moves the L-BFGS polish by < 1e-6
+            // (8.4e-7 at most over these 18 runs when this test was written).
+            assert!(
+                deviation < 1e-5,
+                "scale {scale:e}, offset {offset:e}: an asked point moved by {deviation:e}"
+            );
             assert!(
                 distance(&best) < 0.02,
                 "scale {scale:e}, offset {offset:e}: the best point is {} from the optimum",
