@@ -253,7 +253,11 @@ impl Store {
     /// Every episode of finished runs, ordered by condition, run, episode. A row whose
     /// condition is not one of the stored config's, or whose source is unknown, is an error.
     pub fn episodes(&self) -> Result<Vec<EpisodeRecord>> {
-        let conditions = self.experiment()?.conditions;
+        self.episodes_of(&self.experiment()?.conditions)
+    }
+
+    /// [`Store::episodes`] for a caller that already holds the stored config's `conditions`.
+    pub fn episodes_of(&self, conditions: &[Condition]) -> Result<Vec<EpisodeRecord>> {
         let corrupt = |what: String| Error::NoResults {
             dir: self.file.parent().unwrap_or(Path::new(".")).to_path_buf(),
             reason: format!("{what}; the results database is damaged or from another version"),

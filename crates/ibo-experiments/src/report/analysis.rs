@@ -61,7 +61,7 @@ impl Analysis {
         let experiment = store.experiment()?;
         let mut by_condition: BTreeMap<String, BTreeMap<usize, Vec<EpisodeRecord>>> =
             BTreeMap::new();
-        for e in store.episodes()? {
+        for e in store.episodes_of(&experiment.conditions)? {
             by_condition.entry(e.condition.name()).or_default().entry(e.run).or_default().push(e);
         }
         let results = experiment
