@@ -151,7 +151,11 @@ struct Model {
 /// The ask/tell Bayesian optimizer. Its whole state serializes (serde), RNG included; the GP
 /// itself is derived state, rebuilt on load exactly as it was built live, so that
 /// save -> load -> ask returns the identical point.
+///
+/// A deserialized state is checked ([`OptimizerState`]'s rules): a state string that was
+/// edited or damaged into an inconsistent one is an error, never a later panic.
 #[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(try_from = "OptimizerState")]
 pub struct Optimizer {
     config: OptimizerConfig,
     observations: Vec<Observation>,
@@ -167,6 +171,76 @@ pub struct Optimizer {
     full_fit_at: usize,
     #[serde(skip)]
     model: Option<Model>,
+}
+
+/// The serialized form of [`Optimizer`], checked on the way in: valid settings, every
+/// observation inside the space with a finite value, a design shift in `[0, 1)` per parameter,
+/// fit counters no larger than the observations, and hyperparameters of the space's dimension
+/// with positive finite values.
+#[derive(Deserialize)]
+struct OptimizerState {
+    config: OptimizerConfig,
+    observations: Vec<Observation>,
+    rng: Rng,
+    design_shift: Vec<f64>,
+    design_asked: usize,
+    hyperparameters: Option<Hyperparameters>,
+    fitted_at: usize,
+    factored_at: usize,
+    full_fit_at: usize,
+}
+
+impl TryFrom<OptimizerState> for Optimizer {
+    type Error = Error;
+    fn try_from(s: OptimizerState) -> Result<Self> {
+        s.config.validate()?;
+        let space = &s.config.space;
+        let dim = space.dim();
+        for o in &s.observations {
+            space.check(&o.x)?;
+            if !o.y.is_finite() {
+                return Err(Error::NonFiniteValue(o.y));
+            }
+        }
+        let corrupt = |what: &str| {
+            invalid(
+                "state",
+                format!("{what}; the saved optimizer is corrupt, restore an intact copy"),
+            )
+        };
+        if s.design_shift.len() != dim || !s.design_shift.iter().all(|u| (0.0..1.0).contains(u)) {
+            return Err(corrupt("the design shift needs one value in [0, 1) per parameter"));
+        }
+        let n = s.observations.len();
+        if s.fitted_at > n || s.factored_at > n || s.full_fit_at > n {
+            return Err(corrupt("a fit counter exceeds the number of observations"));
+        }
+        if let Some(h) = &s.hyperparameters {
+            let positive = |v: f64| v.is_finite() && v > 0.0;
+            if h.lengthscales.len() != dim
+                || !h.lengthscales.iter().all(|&l| positive(l))
+                || !positive(h.signal_variance)
+                || !positive(h.noise_variance)
+            {
+                return Err(corrupt(
+                    "the hyperparameters need one positive lengthscale per parameter and \
+                     positive variances",
+                ));
+            }
+        }
+        Ok(Self {
+            config: s.config,
+            observations: s.observations,
+            rng: s.rng,
+            design_shift: s.design_shift,
+            design_asked: s.design_asked,
+            hyperparameters: s.hyperparameters,
+            fitted_at: s.fitted_at,
+            factored_at: s.factored_at,
+            full_fit_at: s.full_fit_at,
+            model: None,
+        })
+    }
 }
 
 /// Standardization `(offset, scale)` of values: mean and (population) standard deviation, so

@@ -57,6 +57,49 @@ fn save_load_ask_is_identical() {
     }
 }
 
+/// A saved state that was edited into an inconsistent one is refused when it is read, with a
+/// message naming what is wrong, instead of failing (or panicking) at a later ask: each case
+/// changes one field of a valid state.
+#[test]
+fn inconsistent_states_are_refused_on_load() {
+    let mut opt = Optimizer::new(config("hartmann3", 7)).unwrap();
+    run(&mut opt, "hartmann3", 8);
+    let valid: serde_json::Value = serde_json::to_value(&opt).unwrap();
+    assert!(serde_json::from_value::<Optimizer>(valid.clone()).is_ok());
+    type Edit<'a> = &'a dyn Fn(&mut serde_json::Value);
+    let cases: [(&str, Edit, &str); 7] = [
+        ("short design shift", &|s| s["design_shift"] = serde_json::json!([0.5]), "design shift"),
+        (
+            "shift outside [0, 1)",
+            &|s| s["design_shift"][0] = serde_json::json!(1.5),
+            "design shift",
+        ),
+        ("fit counter ahead", &|s| s["fitted_at"] = serde_json::json!(99), "fit counter"),
+        (
+            "point out of bounds",
+            &|s| s["observations"][0]["x"][0] = serde_json::json!(7.0),
+            "outside",
+        ),
+        (
+            "point too short",
+            &|s| s["observations"][0]["x"] = serde_json::json!([0.5]),
+            "coordinates",
+        ),
+        (
+            "lengthscales of another dimension",
+            &|s| s["hyperparameters"]["lengthscales"] = serde_json::json!([0.3]),
+            "hyperparameters",
+        ),
+        ("no candidates", &|s| s["config"]["candidates"] = serde_json::json!(0), "candidates"),
+    ];
+    for (what, edit, expected) in cases {
+        let mut state = valid.clone();
+        edit(&mut state);
+        let error = serde_json::from_value::<Optimizer>(state).expect_err(what).to_string();
+        assert!(error.contains(expected), "{what}: {error}");
+    }
+}
+
 /// Between refits, a told observation extends the Cholesky factor instead of refactoring; the
 /// prediction equals the one of a model factored from scratch.
 #[test]
