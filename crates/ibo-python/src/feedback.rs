@@ -1,0 +1,366 @@
+//! The decision maker's side: the query it is shown, the four kinds of feedback as classes,
+//! the interaction metrics and the simulated decision maker.
+
+use crate::convert::{self, array1, point};
+use crate::errors;
+use ibo_interactive::{Feedback, MetricConfig, Query, SimulatedDecisionMaker};
+use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+/// Shaping (eq. 8): the DM moves the shown point to `x_user` (length `d`, your units, inside
+/// the bounds).
+#[pyclass(module = "ibo._ibo", name = "Shaping", frozen)]
+pub struct PyShaping {
+    x_user: Vec<f64>,
+}
+
+#[pymethods]
+impl PyShaping {
+    #[new]
+    fn new(x_user: &Bound<'_, PyAny>) -> PyResult<Self> {
+        Ok(Self { x_user: point(x_user, "x_user")? })
+    }
+
+    /// The DM's point, a numpy array of shape `(d,)`.
+    #[getter]
+    fn x_user<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        array1(py, &self.x_user)
+    }
+
+    /// `"shaping"`.
+    #[getter]
+    fn kind(&self) -> &'static str {
+        "shaping"
+    }
+
+    fn __repr__(&self) -> String {
+        format!("Shaping(x_user={:?})", self.x_user)
+    }
+}
+
+/// Preference (eq. 9): the DM marks the parameters of the shown point whose values look right
+/// (`preferred`, one bool per parameter); the point itself is evaluated again.
+#[pyclass(module = "ibo._ibo", name = "Preference", frozen)]
+pub struct PyPreference {
+    preferred: Vec<bool>,
+}
+
+#[pymethods]
+impl PyPreference {
+    #[new]
+    fn new(preferred: Vec<bool>) -> Self {
+        Self { preferred }
+    }
+
+    /// One flag per parameter.
+    #[getter]
+    fn preferred(&self) -> Vec<bool> {
+        self.preferred.clone()
+    }
+
+    /// `"preference"`.
+    #[getter]
+    fn kind(&self) -> &'static str {
+        "preference"
+    }
+
+    fn __repr__(&self) -> String {
+        format!("Preference(preferred={})", bools(&self.preferred))
+    }
+}
+
+/// Both (eqs. 8 + 9): a moved point `x_user` and the preferred parameters.
+#[pyclass(module = "ibo._ibo", name = "Mixture", frozen)]
+pub struct PyMixture {
+    x_user: Vec<f64>,
+    preferred: Vec<bool>,
+}
+
+#[pymethods]
+impl PyMixture {
+    #[new]
+    fn new(x_user: &Bound<'_, PyAny>, preferred: Vec<bool>) -> PyResult<Self> {
+        Ok(Self { x_user: point(x_user, "x_user")?, preferred })
+    }
+
+    /// The DM's point, a numpy array of shape `(d,)`.
+    #[getter]
+    fn x_user<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        array1(py, &self.x_user)
+    }
+
+    /// One flag per parameter.
+    #[getter]
+    fn preferred(&self) -> Vec<bool> {
+        self.preferred.clone()
+    }
+
+    /// `"mixture"`.
+    #[getter]
+    fn kind(&self) -> &'static str {
+        "mixture"
+    }
+
+    fn __repr__(&self) -> String {
+        format!("Mixture(x_user={:?}, preferred={})", self.x_user, bools(&self.preferred))
+    }
+}
+
+/// `[True, False, ...]`, as Python writes a list of bools.
+fn bools(flags: &[bool]) -> String {
+    let names: Vec<&str> = flags.iter().map(|&f| if f { "True" } else { "False" }).collect();
+    format!("[{}]", names.join(", "))
+}
+
+/// No answer: the optimizer runs an ordinary BO step in this episode.
+#[pyclass(module = "ibo._ibo", name = "Skip", frozen)]
+pub struct PySkip;
+
+#[pymethods]
+impl PySkip {
+    #[new]
+    fn new() -> Self {
+        Self
+    }
+
+    /// `"skip"`.
+    #[getter]
+    fn kind(&self) -> &'static str {
+        "skip"
+    }
+
+    fn __repr__(&self) -> &'static str {
+        "Skip()"
+    }
+}
+
+/// Feedback from one of the four classes, or from a dict in the web API's form
+/// (`{"kind": "mixture", "x_user": [...], "preferred": [...]}`).
+pub fn to_feedback(object: &Bound<'_, PyAny>) -> PyResult<Feedback> {
+    if let Ok(f) = object.cast::<PyShaping>() {
+        return Ok(Feedback::Shaping { x_user: f.get().x_user.clone() });
+    }
+    if let Ok(f) = object.cast::<PyPreference>() {
+        return Ok(Feedback::Preference { preferred: f.get().preferred.clone() });
+    }
+    if let Ok(f) = object.cast::<PyMixture>() {
+        let f = f.get();
+        return Ok(Feedback::Mixture { x_user: f.x_user.clone(), preferred: f.preferred.clone() });
+    }
+    if object.cast::<PySkip>().is_ok() {
+        return Ok(Feedback::Skip);
+    }
+    if object.is_instance_of::<PyDict>() {
+        let text: String =
+            object.py().import("json")?.call_method1("dumps", (object,))?.extract()?;
+        return serde_json::from_str(&text).map_err(|e| {
+            PyValueError::new_err(format!(
+                "this dict is not feedback ({e}); give {{\"kind\": \"mixture\", \"x_user\": [...], \
+                 \"preferred\": [...]}}, \"shaping\" with x_user, \"preference\" with preferred, \
+                 or \"skip\""
+            ))
+        });
+    }
+    Err(PyTypeError::new_err(format!(
+        "feedback must be ibo.Shaping, ibo.Preference, ibo.Mixture or ibo.Skip (or a dict of the \
+         web API's form), not {}",
+        object.get_type().name()?
+    )))
+}
+
+/// The Python object of `feedback`.
+pub fn from_feedback(py: Python<'_>, feedback: &Feedback) -> PyResult<Py<PyAny>> {
+    Ok(match feedback {
+        Feedback::Shaping { x_user } => {
+            Py::new(py, PyShaping { x_user: x_user.clone() })?.into_any()
+        }
+        Feedback::Preference { preferred } => {
+            Py::new(py, PyPreference { preferred: preferred.clone() })?.into_any()
+        }
+        Feedback::Mixture { x_user, preferred } => {
+            Py::new(py, PyMixture { x_user: x_user.clone(), preferred: preferred.clone() })?
+                .into_any()
+        }
+        Feedback::Skip => Py::new(py, PySkip)?.into_any(),
+    })
+}
+
+/// What the decision maker is shown: the episode, the best point so far with its return, the
+/// bounds and the kinds of feedback the mode accepts (skip is always accepted).
+#[pyclass(module = "ibo._ibo", name = "Query", frozen)]
+pub struct PyQuery {
+    pub(crate) inner: Query,
+}
+
+#[pymethods]
+impl PyQuery {
+    /// 0-based episode index.
+    #[getter]
+    fn episode(&self) -> usize {
+        self.inner.episode()
+    }
+
+    /// The shown point, a numpy array of shape `(d,)`.
+    #[getter]
+    fn x_best<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        array1(py, self.inner.x_best())
+    }
+
+    /// The return observed at `x_best`.
+    #[getter]
+    fn best_return(&self) -> f64 {
+        self.inner.best_return()
+    }
+
+    /// The accepted kinds: some of `"shaping"`, `"preference"`, `"mixture"`.
+    #[getter]
+    fn allowed(&self) -> Vec<&'static str> {
+        self.inner.allowed().iter().map(|k| k.name()).collect()
+    }
+
+    /// `[(lower, upper), ...]`.
+    #[getter]
+    fn bounds(&self) -> Vec<(f64, f64)> {
+        convert::bounds(self.inner.space())
+    }
+
+    /// The parameters' names.
+    #[getter]
+    fn names(&self) -> Vec<String> {
+        convert::names(self.inner.space())
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Query(episode={}, best_return={}, allowed={:?})",
+            self.inner.episode(),
+            self.inner.best_return(),
+            self.allowed()
+        )
+    }
+}
+
+/// When the decision maker is asked. Build with `Metric.regular(every)`,
+/// `Metric.random(epsilon)` or `Metric.improvement(window, threshold)`.
+#[pyclass(module = "ibo._ibo", name = "Metric", frozen)]
+#[derive(Clone)]
+pub struct PyMetric {
+    pub(crate) inner: MetricConfig,
+}
+
+#[pymethods]
+impl PyMetric {
+    /// Ask every `every` episodes (default 25).
+    #[staticmethod]
+    #[pyo3(signature = (every=25))]
+    fn regular(every: usize) -> PyResult<Self> {
+        checked(MetricConfig::Regular { every })
+    }
+
+    /// Ask in an episode when a uniform draw exceeds `epsilon` (default 0.9).
+    #[staticmethod]
+    #[pyo3(signature = (epsilon=0.9))]
+    fn random(epsilon: f64) -> PyResult<Self> {
+        checked(MetricConfig::Random { epsilon })
+    }
+
+    /// Ask when the best value's relative improvement per episode over `window` episodes falls
+    /// below `threshold` (defaults 10 and 0.001).
+    #[staticmethod]
+    #[pyo3(signature = (window=10, threshold=0.001))]
+    fn improvement(window: usize, threshold: f64) -> PyResult<Self> {
+        checked(MetricConfig::Improvement { window, threshold })
+    }
+
+    /// `"regular"`, `"random"` or `"improvement"`.
+    #[getter]
+    fn kind(&self) -> &'static str {
+        match self.inner {
+            MetricConfig::Regular { .. } => "regular",
+            MetricConfig::Random { .. } => "random",
+            MetricConfig::Improvement { .. } => "improvement",
+        }
+    }
+
+    fn __repr__(&self) -> String {
+        match self.inner {
+            MetricConfig::Regular { every } => format!("Metric.regular(every={every})"),
+            MetricConfig::Random { epsilon } => format!("Metric.random(epsilon={epsilon})"),
+            MetricConfig::Improvement { window, threshold } => {
+                format!("Metric.improvement(window={window}, threshold={threshold})")
+            }
+        }
+    }
+}
+
+fn checked(inner: MetricConfig) -> PyResult<PyMetric> {
+    inner.build().map_err(errors::session)?;
+    Ok(PyMetric { inner })
+}
+
+/// A metric from a `Metric` or a name (`"regular"`, `"random"`, `"improvement"`, with the
+/// defaults).
+pub fn to_metric(object: &Bound<'_, PyAny>) -> PyResult<MetricConfig> {
+    if let Ok(metric) = object.cast::<PyMetric>() {
+        return Ok(metric.get().inner.clone());
+    }
+    if let Ok(name) = object.extract::<String>() {
+        return name.parse::<MetricConfig>().map_err(errors::session);
+    }
+    Err(PyTypeError::new_err(
+        "metric must be an ibo.Metric or one of \"regular\", \"random\", \"improvement\"",
+    ))
+}
+
+/// A reproducible stand-in for a person who knows a good point `x_ref` (your units): it moves
+/// the `dims` parameters of the shown point that are farthest from `x_ref` the fraction `step`
+/// of the way toward it, with hand noise of `noise_sd` (a fraction of each range), and prefers
+/// the `dims` parameters closest to it. `bounds` is the search space (pairs, or anything with
+/// `.bounds`, such as an Optimizer or a Task).
+#[pyclass(module = "ibo._ibo", name = "SimulatedDecisionMaker")]
+pub struct PySimulatedDecisionMaker {
+    pub(crate) inner: SimulatedDecisionMaker,
+}
+
+#[pymethods]
+impl PySimulatedDecisionMaker {
+    #[new]
+    #[pyo3(signature = (x_ref, bounds, *, dims=2, step=0.5, noise_sd=0.02, seed=0))]
+    fn new(
+        x_ref: &Bound<'_, PyAny>,
+        bounds: &Bound<'_, PyAny>,
+        dims: usize,
+        step: f64,
+        noise_sd: f64,
+        seed: u64,
+    ) -> PyResult<Self> {
+        let x_ref = point(x_ref, "x_ref")?;
+        let bounds =
+            if bounds.hasattr("bounds")? { bounds.getattr("bounds")? } else { bounds.clone() };
+        let space = convert::space(&bounds, None)?;
+        let inner = SimulatedDecisionMaker::builder(x_ref)
+            .dims(dims)
+            .step(step)
+            .noise_sd(noise_sd)
+            .seed(seed)
+            .build(&space)
+            .map_err(errors::session)?;
+        Ok(Self { inner })
+    }
+
+    /// The answer to `query`: Mixture, Shaping or Preference, the richest the query allows.
+    fn query(&mut self, py: Python<'_>, query: &PyQuery) -> PyResult<Py<PyAny>> {
+        from_feedback(py, &self.inner.query(&query.inner))
+    }
+
+    fn __call__(&mut self, py: Python<'_>, query: &PyQuery) -> PyResult<Py<PyAny>> {
+        self.query(py, query)
+    }
+
+    /// The reference point, a numpy array.
+    #[getter]
+    fn x_ref<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        array1(py, self.inner.x_ref())
+    }
+}

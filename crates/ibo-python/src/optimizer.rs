@@ -1,0 +1,272 @@
+//! `ibo.Optimizer`: the ask/tell optimizer of `ibo_core`.
+
+use crate::convert::{self, array1, array2, point};
+use crate::errors;
+use ibo_core::{Acquisition, Direction, Kernel, Optimizer, OptimizerConfig, Space};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+/// The optimizer settings that `Optimizer` and `InteractiveSession` share, read from keyword
+/// arguments with the library's defaults.
+#[allow(clippy::too_many_arguments)]
+pub fn config(
+    space: Space,
+    direction: &str,
+    kernel: &str,
+    acquisition: &str,
+    kappa: f64,
+    ucb_lambda: f64,
+    initial_points: usize,
+    candidates: usize,
+    local_candidates: usize,
+    polish_starts: usize,
+    polish_iterations: usize,
+    lengthscale_prior: bool,
+    seed: u64,
+) -> PyResult<OptimizerConfig> {
+    let mut config = OptimizerConfig::new(space);
+    config.direction = direction.parse::<Direction>().map_err(errors::core)?;
+    config.kernel = kernel.parse::<Kernel>().map_err(errors::core)?;
+    config.acquisition =
+        Acquisition::from_name(acquisition, kappa, ucb_lambda).map_err(errors::core)?;
+    config.initial_points = initial_points;
+    config.candidates = candidates;
+    config.local_candidates = local_candidates;
+    config.polish_starts = polish_starts;
+    config.polish_iterations = polish_iterations;
+    config.fit.lengthscale_prior = lengthscale_prior;
+    config.seed = seed;
+    config.validate().map_err(errors::core)?;
+    Ok(config)
+}
+
+/// Bayesian optimization by ask and tell over a box.
+///
+/// `bounds` is a sequence of `(lower, upper)` pairs, one per parameter, in your units; `names`
+/// names the parameters (default `x0, x1, ...`). `direction` is `"maximize"` (the default, as
+/// for returns of a policy) or `"minimize"`. The GP has a Matern `kernel` (`"matern12"`,
+/// `"matern32"`, the default, `"matern52"` or `"se"`) with one lengthscale per parameter fitted
+/// by marginal likelihood (with the Hvarfner et al. 2024 lengthscale prior unless
+/// `lengthscale_prior=False`); the `acquisition` is `"log-ei"` (default), `"ei"`, `"pi"` or
+/// `"ucb"`, with margin `kappa` (EI, log-EI, PI) or weight `ucb_lambda` (UCB). The first
+/// `initial_points` asks are a quasi-random design. Everything is seeded by `seed`: the same
+/// seed and the same told values give the same points, in Python as in Rust.
+#[pyclass(module = "ibo._ibo", name = "Optimizer")]
+pub struct PyOptimizer {
+    pub(crate) inner: Optimizer,
+}
+
+#[pymethods]
+impl PyOptimizer {
+    #[new]
+    #[pyo3(signature = (
+        bounds, *, names=None, direction="maximize", kernel="matern32", acquisition="log-ei",
+        kappa=0.0, ucb_lambda=2.0, initial_points=10, candidates=1024, local_candidates=256,
+        polish_starts=4, polish_iterations=20, lengthscale_prior=true, seed=0
+    ))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        bounds: &Bound<'_, PyAny>,
+        names: Option<Vec<String>>,
+        direction: &str,
+        kernel: &str,
+        acquisition: &str,
+        kappa: f64,
+        ucb_lambda: f64,
+        initial_points: usize,
+        candidates: usize,
+        local_candidates: usize,
+        polish_starts: usize,
+        polish_iterations: usize,
+        lengthscale_prior: bool,
+        seed: u64,
+    ) -> PyResult<Self> {
+        let space = convert::space(bounds, names)?;
+        let config = config(
+            space,
+            direction,
+            kernel,
+            acquisition,
+            kappa,
+            ucb_lambda,
+            initial_points,
+            candidates,
+            local_candidates,
+            polish_starts,
+            polish_iterations,
+            lengthscale_prior,
+            seed,
+        )?;
+        Ok(Self { inner: Optimizer::new(config).map_err(errors::core)? })
+    }
+
+    /// The next point to evaluate, a numpy array of shape `(d,)` in your units. The GIL is
+    /// released while the model is fitted and the acquisition maximized. On an error nothing
+    /// changes.
+    fn ask<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let inner = &mut self.inner;
+        let x = py.detach(|| inner.ask()).map_err(errors::core)?;
+        array1(py, &x)
+    }
+
+    /// Records that `x` (length `d`, inside the bounds) has the finite value `y`. Any point
+    /// can be told, asked or not. On an error nothing changes.
+    fn tell(&mut self, x: &Bound<'_, PyAny>, y: f64) -> PyResult<()> {
+        let x = point(x, "x")?;
+        self.inner.tell(&x, y).map_err(errors::core)
+    }
+
+    /// The best observation as `(x, y)` (numpy array, float) in the optimizer's direction, or
+    /// `None` before the first tell.
+    #[getter]
+    fn best<'py>(&self, py: Python<'py>) -> PyResult<Option<(Bound<'py, PyAny>, f64)>> {
+        self.inner.best().map(|o| Ok((array1(py, &o.x)?, o.y))).transpose()
+    }
+
+    /// The told points, a numpy array of shape `(n, d)`.
+    #[getter(X)]
+    fn points<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let rows: Vec<Vec<f64>> = self.inner.observations().iter().map(|o| o.x.clone()).collect();
+        array2(py, &rows, self.inner.space().dim())
+    }
+
+    /// The told values, a numpy array of shape `(n,)`.
+    #[getter]
+    fn y<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let values: Vec<f64> = self.inner.observations().iter().map(|o| o.y).collect();
+        array1(py, &values)
+    }
+
+    /// Number of told observations.
+    fn __len__(&self) -> usize {
+        self.inner.observations().len()
+    }
+
+    /// Number of parameters `d`.
+    #[getter]
+    fn dim(&self) -> usize {
+        self.inner.space().dim()
+    }
+
+    /// `[(lower, upper), ...]`, one pair per parameter.
+    #[getter]
+    fn bounds(&self) -> Vec<(f64, f64)> {
+        convert::bounds(self.inner.space())
+    }
+
+    /// The parameters' names.
+    #[getter]
+    fn names(&self) -> Vec<String> {
+        convert::names(self.inner.space())
+    }
+
+    /// `"maximize"` or `"minimize"`.
+    #[getter]
+    fn direction(&self) -> &'static str {
+        match self.inner.config().direction {
+            Direction::Maximize => "maximize",
+            Direction::Minimize => "minimize",
+        }
+    }
+
+    /// Whether the next ask is still a point of the initial design.
+    #[getter]
+    fn in_initial_design(&self) -> bool {
+        self.inner.in_initial_design()
+    }
+
+    /// The fitted hyperparameters as a dict (`lengthscales` in unit-cube units, one per
+    /// parameter; `signal_variance` and `noise_variance` in standardized units), or `None`
+    /// before the first fit.
+    #[getter]
+    fn hyperparameters<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let Some(h) = self.inner.hyperparameters() else { return Ok(None) };
+        let dict = PyDict::new(py);
+        dict.set_item("lengthscales", array1(py, &h.lengthscales)?)?;
+        dict.set_item("signal_variance", h.signal_variance)?;
+        dict.set_item("noise_variance", h.noise_variance)?;
+        Ok(Some(dict))
+    }
+
+    /// The posterior mean and standard deviation of the objective (your units and sign) at
+    /// `points`, an array-like of shape `(m, d)`: two numpy arrays of shape `(m,)`. Needs at
+    /// least one observation.
+    fn predict<'py>(
+        &mut self,
+        py: Python<'py>,
+        points: &Bound<'py, PyAny>,
+    ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+        let rows: Vec<Vec<f64>> = match points.extract::<Vec<Bound<'py, PyAny>>>() {
+            Ok(rows) => {
+                rows.iter().map(|r| point(r, "each row of points")).collect::<PyResult<_>>()?
+            }
+            Err(_) => {
+                return Err(pyo3::exceptions::PyTypeError::new_err(
+                    "points must be a sequence of points, shape (m, d)",
+                ))
+            }
+        };
+        let inner = &mut self.inner;
+        let out = py.detach(|| inner.predict(&rows)).map_err(errors::core)?;
+        let means: Vec<f64> = out.iter().map(|p| p.0).collect();
+        let sds: Vec<f64> = out.iter().map(|p| p.1).collect();
+        Ok((array1(py, &means)?, array1(py, &sds)?))
+    }
+
+    /// The settings as a dict (the Rust `OptimizerConfig`'s JSON form).
+    #[getter]
+    fn config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let text = serde_json::to_string(self.inner.config()).expect("a config serializes");
+        py.import("json")?.call_method1("loads", (text,))
+    }
+
+    /// The whole state as a JSON string (settings, observations, random state, fitted
+    /// hyperparameters): `Optimizer.from_state(opt.state())` asks the same next point, in
+    /// Python as in Rust (`serde_json::from_str::<ibo_core::Optimizer>`).
+    fn state(&self) -> String {
+        serde_json::to_string(&self.inner).expect("an optimizer serializes")
+    }
+
+    /// The optimizer saved by `state()` (in Python or Rust). A string that is not such a
+    /// state raises `ValueError`.
+    #[staticmethod]
+    fn from_state(state: &str) -> PyResult<Self> {
+        from_state(state)
+    }
+
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
+        let function = py.import("ibo._ibo")?.getattr("_optimizer_from_state")?;
+        Ok((function, (self.state(),)))
+    }
+
+    fn __copy__(&self) -> Self {
+        Self { inner: self.inner.clone() }
+    }
+
+    fn __deepcopy__(&self, _memo: &Bound<'_, PyAny>) -> Self {
+        self.__copy__()
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Optimizer(dim={}, direction={:?}, observations={}, seed={})",
+            self.inner.space().dim(),
+            self.direction(),
+            self.inner.observations().len(),
+            self.inner.config().seed
+        )
+    }
+}
+
+fn from_state(state: &str) -> PyResult<PyOptimizer> {
+    let inner: Optimizer =
+        serde_json::from_str(state).map_err(|e| errors::state("Optimizer", e))?;
+    inner.config().validate().map_err(errors::core)?;
+    Ok(PyOptimizer { inner })
+}
+
+/// Unpickles an `Optimizer` (the target of its `__reduce__`).
+#[pyfunction]
+pub fn _optimizer_from_state(state: &str) -> PyResult<PyOptimizer> {
+    from_state(state)
+}

@@ -1,0 +1,596 @@
+//! `ibo.InteractiveSession`: Algorithm 1 (PEI) step by step, and the library's one run loop
+//! with a Python callable (or a shipped task) as the objective.
+
+use crate::convert::{self, array1, array2};
+use crate::errors::{self, IboError};
+use crate::feedback::{from_feedback, to_feedback, to_metric, PyQuery, PySimulatedDecisionMaker};
+use crate::optimizer::PyOptimizer;
+use crate::tasks::PyTask;
+use ibo_core::objective::{EvalContext, Objective, ObjectiveError};
+use ibo_core::{Direction, OptimizerConfig};
+use ibo_interactive::run::{Flow, Observer, ObserverError};
+use ibo_interactive::{
+    DecisionMaker, Episode, InteractiveOptimizer, Mode, ProposalConfig, Query, Reply, RunError,
+    SessionConfig, Step,
+};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+
+/// "Evaluate `x`": the open step of an episode, `x` from `source` (`"init"`, `"bo"` or `"dm"`).
+#[pyclass(module = "ibo._ibo", name = "Evaluate", frozen)]
+pub struct PyEvaluate {
+    x: Vec<f64>,
+    source: &'static str,
+}
+
+#[pymethods]
+impl PyEvaluate {
+    /// The point, a numpy array of shape `(d,)`.
+    #[getter]
+    fn x<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        array1(py, &self.x)
+    }
+
+    /// `"init"` (initial design), `"bo"` (acquisition) or `"dm"` (the decision maker's point).
+    #[getter]
+    fn source(&self) -> &'static str {
+        self.source
+    }
+
+    fn __repr__(&self) -> String {
+        format!("Evaluate(x={:?}, source={:?})", self.x, self.source)
+    }
+}
+
+/// One completed episode of a run.
+#[pyclass(module = "ibo._ibo", name = "Episode", frozen)]
+pub struct PyEpisode {
+    inner: Episode,
+}
+
+#[pymethods]
+impl PyEpisode {
+    /// 0-based index.
+    #[getter]
+    fn episode(&self) -> usize {
+        self.inner.episode
+    }
+
+    /// The evaluated point, a numpy array of shape `(d,)`.
+    #[getter]
+    fn x<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        array1(py, &self.inner.x)
+    }
+
+    /// Its value.
+    #[getter]
+    fn y(&self) -> f64 {
+        self.inner.y
+    }
+
+    /// The best value so far, this episode included.
+    #[getter]
+    fn best_y(&self) -> f64 {
+        self.inner.best_y
+    }
+
+    /// `"init"`, `"bo"` or `"dm"`.
+    #[getter]
+    fn source(&self) -> &'static str {
+        self.inner.source.name()
+    }
+
+    /// The DM's answer in this episode (a `Skip` included), or `None` if it was not asked.
+    #[getter]
+    fn feedback(&self, py: Python<'_>) -> PyResult<Option<Py<PyAny>>> {
+        self.inner.feedback.as_ref().map(|f| from_feedback(py, f)).transpose()
+    }
+
+    /// The evaluation seed the objective was given.
+    #[getter]
+    fn seed(&self) -> u64 {
+        self.inner.seed
+    }
+
+    /// Seconds from the episode's start to its evaluation (ask, and the DM if asked).
+    #[getter]
+    fn ask_seconds(&self) -> f64 {
+        self.inner.ask_seconds
+    }
+
+    /// Seconds the objective took.
+    #[getter]
+    fn evaluation_seconds(&self) -> f64 {
+        self.inner.evaluation_seconds
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Episode(episode={}, source={:?}, y={}, best_y={})",
+            self.inner.episode,
+            self.inner.source.name(),
+            self.inner.y,
+            self.inner.best_y
+        )
+    }
+}
+
+fn step_object(py: Python<'_>, step: Step) -> PyResult<Py<PyAny>> {
+    Ok(match step {
+        Step::Evaluate { x, source } => {
+            Py::new(py, PyEvaluate { x, source: source.name() })?.into_any()
+        }
+        Step::Query(query) => Py::new(py, PyQuery { inner: query })?.into_any(),
+    })
+}
+
+/// Interactive Bayesian optimization with Preference Expected Improvement (Algorithm 1).
+///
+/// Give `bounds` (pairs, as for `Optimizer`, with optional `names`, `direction` and `seed`) for
+/// the library's default optimizer, or a fresh `Optimizer` whose settings to use. `mode` is
+/// `"mixture"` (default), `"shaping"`, `"preference"` or `"baseline"` (never asks); `metric`
+/// says when the DM is asked (`Metric.regular(25)` by default); `sigma_pref` is the variance of
+/// a preferred dimension in unit-cube units (eq. 9).
+///
+/// Step by step: `next_step()` returns `Evaluate` (evaluate `.x`, then `tell(y)`) or `Query`
+/// (show it to the DM, then `answer(feedback)`, then `next_step()` again). Or let `run()` drive
+/// the loop with a Python callable and a decision maker.
+#[pyclass(module = "ibo._ibo", name = "InteractiveSession")]
+pub struct PyInteractiveSession {
+    inner: InteractiveOptimizer,
+}
+
+#[pymethods]
+impl PyInteractiveSession {
+    #[new]
+    #[pyo3(signature = (
+        bounds, *, names=None, direction="maximize", seed=0, mode="mixture", metric=None,
+        sigma_pref=None
+    ))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        bounds: &Bound<'_, PyAny>,
+        names: Option<Vec<String>>,
+        direction: &str,
+        seed: u64,
+        mode: &str,
+        metric: Option<&Bound<'_, PyAny>>,
+        sigma_pref: Option<f64>,
+    ) -> PyResult<Self> {
+        let optimizer = match bounds.cast::<PyOptimizer>() {
+            Ok(optimizer) => {
+                let optimizer = optimizer.borrow();
+                if !optimizer.inner.observations().is_empty() {
+                    return Err(PyValueError::new_err(
+                        "pass a fresh Optimizer (its settings are used, its observations would \
+                         be lost), or bounds",
+                    ));
+                }
+                optimizer.inner.config().clone()
+            }
+            Err(_) => {
+                let mut config = OptimizerConfig::new(convert::space(bounds, names)?);
+                config.direction = direction.parse::<Direction>().map_err(errors::core)?;
+                config.seed = seed;
+                config
+            }
+        };
+        let mode = mode.parse::<Mode>().map_err(errors::session)?;
+        let metric = match metric {
+            Some(metric) => to_metric(metric)?,
+            None => Default::default(),
+        };
+        let mut config = SessionConfig::new(optimizer, mode, metric);
+        if let Some(variance) = sigma_pref {
+            config.proposal = ProposalConfig::builder()
+                .preference_variance(variance)
+                .build()
+                .map_err(errors::session)?;
+        }
+        Ok(Self { inner: InteractiveOptimizer::new(config).map_err(errors::session)? })
+    }
+
+    /// Starts the episode, or returns its open step again: `Evaluate` or `Query`.
+    fn next_step(&mut self, py: Python<'_>) -> PyResult<Py<PyAny>> {
+        let inner = &mut self.inner;
+        let step = py.detach(|| inner.next_step()).map_err(errors::session)?;
+        step_object(py, step)
+    }
+
+    /// The open step (what `next_step()` would return again), or `None`.
+    #[getter]
+    fn open_step(&self, py: Python<'_>) -> PyResult<Option<Py<PyAny>>> {
+        self.inner.open_step().map(|s| step_object(py, s)).transpose()
+    }
+
+    /// Answers the open query with `Shaping`, `Preference`, `Mixture` or `Skip`. Returns the
+    /// point to evaluate (a numpy array; then `tell(y)`), or `None` after a `Skip` (then
+    /// `next_step()` gives this episode's BO point). An answer that does not fit (wrong length,
+    /// out of bounds, a kind the mode does not accept) raises `ValueError` and changes nothing.
+    fn answer<'py>(
+        &mut self,
+        py: Python<'py>,
+        feedback: &Bound<'py, PyAny>,
+    ) -> PyResult<Option<Bound<'py, PyAny>>> {
+        let feedback = to_feedback(feedback)?;
+        let x = self.inner.answer(feedback).map_err(errors::session)?;
+        x.map(|x| array1(py, &x)).transpose()
+    }
+
+    /// Records the value `y` of the open point (`x`, if given, must be that point). On an
+    /// error nothing changes.
+    #[pyo3(signature = (y, x=None))]
+    fn tell(&mut self, y: f64, x: Option<&Bound<'_, PyAny>>) -> PyResult<()> {
+        let x = match x {
+            Some(x) => convert::point(x, "x")?,
+            None => match self.inner.open_step() {
+                Some(Step::Evaluate { x, .. }) => x,
+                _ => Vec::new(),
+            },
+        };
+        self.inner.tell(&x, y).map_err(errors::session)
+    }
+
+    /// Runs episodes until the session has completed `budget` in all (a resumed session runs
+    /// what is left), and returns the `Episode`s of this call.
+    ///
+    /// `objective` is a callable `f(x) -> float` (`x` a numpy array) or an `ibo.tasks.Task`
+    /// (evaluated in Rust with each episode's seed). `dm` answers queries: a
+    /// `SimulatedDecisionMaker` or a callable `dm(query) -> feedback`; the `"baseline"` mode
+    /// needs none. `callback(episode)` sees each completed episode; returning `False` stops.
+    ///
+    /// An exception raised by the objective, the DM or the callback ends the run and is raised
+    /// again with its traceback; every episode told before it stays in the session, and the
+    /// open step stays open.
+    #[pyo3(signature = (objective, dm=None, *, budget, callback=None))]
+    fn run(
+        &mut self,
+        py: Python<'_>,
+        objective: &Bound<'_, PyAny>,
+        dm: Option<&Bound<'_, PyAny>>,
+        budget: usize,
+        callback: Option<Py<PyAny>>,
+    ) -> PyResult<Vec<PyEpisode>> {
+        let mut objective = if let Ok(task) = objective.cast::<PyTask>() {
+            RunObjective::Task(Box::new(task.get().inner.clone()))
+        } else if objective.is_callable() {
+            RunObjective::Callable(CallableObjective {
+                function: objective.clone().unbind(),
+                error: None,
+            })
+        } else {
+            return Err(pyo3::exceptions::PyTypeError::new_err(
+                "objective must be a callable f(x) -> float or an ibo.tasks.Task",
+            ));
+        };
+        let mut simulated_origin: Option<PyRefMut<'_, PySimulatedDecisionMaker>> = None;
+        let mut dm = match dm {
+            None if self.inner.mode().is_interactive() => {
+                return Err(PyValueError::new_err(format!(
+                    "the {} mode asks a decision maker: pass dm= (an ibo.SimulatedDecisionMaker \
+                     or a callable dm(query) -> feedback)",
+                    self.inner.mode()
+                )))
+            }
+            None => RunDecisionMaker::None(ibo_interactive::decision_maker::NoDecisionMaker),
+            Some(dm) => {
+                if let Ok(simulated) = dm.cast::<PySimulatedDecisionMaker>() {
+                    let borrowed = simulated.borrow_mut();
+                    let inner = borrowed.inner.clone();
+                    simulated_origin = Some(borrowed);
+                    RunDecisionMaker::Simulated(inner)
+                } else if dm.is_callable() {
+                    RunDecisionMaker::Callable(CallableDecisionMaker {
+                        function: dm.clone().unbind(),
+                        error: None,
+                    })
+                } else {
+                    return Err(pyo3::exceptions::PyTypeError::new_err(
+                        "dm must be an ibo.SimulatedDecisionMaker or a callable dm(query) -> \
+                         feedback",
+                    ));
+                }
+            }
+        };
+        let mut watcher = Watcher { callback, episodes: Vec::new(), error: None };
+        let session = &mut self.inner;
+        let result = py.detach(|| {
+            let mut observers: [&mut dyn Observer; 1] = [&mut watcher];
+            ibo_interactive::run(session, &mut objective, &mut dm, budget, &mut observers)
+        });
+        // The simulated DM's random stream advanced in the run: keep it, as a Rust run would.
+        let mut dm_error = None;
+        match dm {
+            RunDecisionMaker::Simulated(state) => {
+                if let Some(mut origin) = simulated_origin {
+                    origin.inner = state;
+                }
+            }
+            RunDecisionMaker::Callable(callable) => dm_error = callable.error,
+            RunDecisionMaker::None(_) => {}
+        }
+        let objective_error = match objective {
+            RunObjective::Callable(callable) => callable.error,
+            RunObjective::Task(_) => None,
+        };
+        let stashed = watcher.error.take().or(objective_error).or(dm_error);
+        let episodes = std::mem::take(&mut watcher.episodes);
+        match (result, stashed) {
+            (Ok(_), None) => Ok(episodes),
+            (Ok(_), Some(python_error)) => Err(python_error),
+            (Err(error), Some(python_error)) => {
+                let note = format!(
+                    "ibo: {}; the session keeps the {} episodes told before it",
+                    errors::message(&error),
+                    self.inner.episode()
+                );
+                add_note(py, &python_error, &note);
+                Err(python_error)
+            }
+            (Err(error), None) => Err(run_error(error)),
+        }
+    }
+
+    /// 0-based index of the current (or next) episode = completed episodes.
+    #[getter]
+    fn episode(&self) -> usize {
+        self.inner.episode()
+    }
+
+    /// `"baseline"`, `"preference"`, `"shaping"` or `"mixture"`.
+    #[getter]
+    fn mode(&self) -> &'static str {
+        self.inner.mode().name()
+    }
+
+    /// Where each episode's point came from: `"init"`, `"bo"` or `"dm"`.
+    #[getter]
+    fn sources(&self) -> Vec<&'static str> {
+        self.inner.sources().iter().map(|s| s.name()).collect()
+    }
+
+    /// Episodes in which the DM was asked and skipped.
+    #[getter]
+    fn skipped(&self) -> Vec<usize> {
+        self.inner.skipped().to_vec()
+    }
+
+    /// Number of answered queries (episodes whose point came from the DM).
+    #[getter]
+    fn interactions(&self) -> usize {
+        self.inner.proposal().interactions()
+    }
+
+    /// The told points, a numpy array of shape `(n, d)`.
+    #[getter(X)]
+    fn points<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let rows: Vec<Vec<f64>> =
+            self.inner.optimizer().observations().iter().map(|o| o.x.clone()).collect();
+        array2(py, &rows, self.inner.optimizer().space().dim())
+    }
+
+    /// The told values, a numpy array of shape `(n,)`.
+    #[getter]
+    fn y<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let values: Vec<f64> = self.inner.optimizer().observations().iter().map(|o| o.y).collect();
+        array1(py, &values)
+    }
+
+    /// The best observation `(x, y)`, or `None`.
+    #[getter]
+    fn best<'py>(&self, py: Python<'py>) -> PyResult<Option<(Bound<'py, PyAny>, f64)>> {
+        self.inner.optimizer().best().map(|o| Ok((array1(py, &o.x)?, o.y))).transpose()
+    }
+
+    /// `[(lower, upper), ...]`.
+    #[getter]
+    fn bounds(&self) -> Vec<(f64, f64)> {
+        convert::bounds(self.inner.optimizer().space())
+    }
+
+    /// The parameters' names.
+    #[getter]
+    fn names(&self) -> Vec<String> {
+        convert::names(self.inner.optimizer().space())
+    }
+
+    /// The PEI proposal's mean and variance per dimension (unit-cube units), two numpy arrays.
+    #[getter]
+    fn proposal<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+        let proposal = self.inner.proposal();
+        Ok((array1(py, proposal.mean())?, array1(py, proposal.variance())?))
+    }
+
+    /// A copy of the BO optimizer inside the session (observations, best, predict).
+    #[getter]
+    fn optimizer(&self) -> PyOptimizer {
+        PyOptimizer { inner: self.inner.optimizer().clone() }
+    }
+
+    /// The whole state as a JSON string, the same form as Rust's
+    /// `serde_json::to_string(&InteractiveOptimizer)`: `from_state` resumes at the same step.
+    fn state(&self) -> String {
+        serde_json::to_string(&self.inner).expect("a session serializes")
+    }
+
+    /// The session saved by `state()` (in Python or Rust); anything else raises `ValueError`.
+    #[staticmethod]
+    fn from_state(state: &str) -> PyResult<Self> {
+        session_from_state(state)
+    }
+
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
+        let function = py.import("ibo._ibo")?.getattr("_session_from_state")?;
+        Ok((function, (self.state(),)))
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "InteractiveSession(mode={:?}, dim={}, episode={})",
+            self.inner.mode().name(),
+            self.inner.optimizer().space().dim(),
+            self.inner.episode()
+        )
+    }
+}
+
+fn session_from_state(state: &str) -> PyResult<PyInteractiveSession> {
+    let inner: InteractiveOptimizer =
+        serde_json::from_str(state).map_err(|e| errors::state("InteractiveSession", e))?;
+    Ok(PyInteractiveSession { inner })
+}
+
+/// Unpickles an `InteractiveSession` (the target of its `__reduce__`).
+#[pyfunction]
+pub fn _session_from_state(state: &str) -> PyResult<PyInteractiveSession> {
+    session_from_state(state)
+}
+
+/// The objective of a run: a shipped task, evaluated in Rust, or a Python callable.
+enum RunObjective {
+    Task(Box<ibo_envs::Task>),
+    Callable(CallableObjective),
+}
+
+impl Objective for RunObjective {
+    fn evaluate(&mut self, x: &[f64], context: &EvalContext) -> Result<f64, ObjectiveError> {
+        match self {
+            Self::Task(task) => Objective::evaluate(task.as_mut(), x, context),
+            Self::Callable(callable) => callable.evaluate(x, context),
+        }
+    }
+
+    fn describe(&self) -> String {
+        match self {
+            Self::Task(task) => task.describe(),
+            Self::Callable(callable) => callable.describe(),
+        }
+    }
+}
+
+/// The decision maker of a run.
+enum RunDecisionMaker {
+    None(ibo_interactive::decision_maker::NoDecisionMaker),
+    Simulated(ibo_interactive::SimulatedDecisionMaker),
+    Callable(CallableDecisionMaker),
+}
+
+impl DecisionMaker for RunDecisionMaker {
+    fn respond(&mut self, query: &Query) -> Reply {
+        match self {
+            Self::None(dm) => dm.respond(query),
+            Self::Simulated(dm) => dm.respond(query),
+            Self::Callable(dm) => dm.respond(query),
+        }
+    }
+}
+
+/// A run error without a Python cause.
+fn run_error(error: RunError) -> PyErr {
+    match error {
+        RunError::Session(e) => errors::session(e),
+        RunError::NonFinite { .. } => errors::value_error(&error),
+        other => IboError::new_err(errors::message(&other)),
+    }
+}
+
+/// Adds a note to a Python exception (Python 3.11 and newer; a no-op before).
+fn add_note(py: Python<'_>, error: &PyErr, note: &str) {
+    let value = error.value(py);
+    if value.hasattr("add_note").unwrap_or(false) {
+        let _ = value.call_method1("add_note", (note,));
+    }
+}
+
+/// A Python callable `f(x) -> float` as the objective. Its exception is kept for the caller
+/// and the run ends.
+struct CallableObjective {
+    function: Py<PyAny>,
+    error: Option<PyErr>,
+}
+
+impl Objective for CallableObjective {
+    fn evaluate(&mut self, x: &[f64], _context: &EvalContext) -> Result<f64, ObjectiveError> {
+        Python::attach(|py| {
+            let result = array1(py, x)
+                .and_then(|x| self.function.bind(py).call1((x,)))
+                .and_then(|value| value.extract::<f64>());
+            result.map_err(|error| {
+                let message = error.to_string();
+                self.error = Some(error);
+                ObjectiveError::fatal(message)
+            })
+        })
+    }
+
+    fn describe(&self) -> String {
+        Python::attach(|py| {
+            let function = self.function.bind(py);
+            function
+                .getattr("__qualname__")
+                .and_then(|n| n.extract::<String>())
+                .map(|n| format!("the Python objective {n}"))
+                .unwrap_or_else(|_| "the Python objective".to_string())
+        })
+    }
+}
+
+/// A Python callable `dm(query) -> feedback`. An exception stops the run (the query stays
+/// open) and is raised again.
+struct CallableDecisionMaker {
+    function: Py<PyAny>,
+    error: Option<PyErr>,
+}
+
+impl DecisionMaker for CallableDecisionMaker {
+    fn respond(&mut self, query: &Query) -> Reply {
+        Python::attach(|py| {
+            let result = Py::new(py, PyQuery { inner: query.clone() })
+                .and_then(|q| self.function.bind(py).call1((q,)))
+                .and_then(|answer| to_feedback(&answer));
+            match result {
+                Ok(feedback) => Reply::Answer(feedback),
+                Err(error) => {
+                    self.error = Some(error);
+                    Reply::Stop
+                }
+            }
+        })
+    }
+}
+
+/// The run's own observer: collects the episodes, calls the Python callback, and lets Ctrl-C
+/// stop the run between episodes.
+struct Watcher {
+    callback: Option<Py<PyAny>>,
+    episodes: Vec<PyEpisode>,
+    error: Option<PyErr>,
+}
+
+impl Observer for Watcher {
+    fn episode(
+        &mut self,
+        _session: &InteractiveOptimizer,
+        episode: &Episode,
+    ) -> Result<Flow, ObserverError> {
+        self.episodes.push(PyEpisode { inner: episode.clone() });
+        Python::attach(|py| {
+            let outcome = py.check_signals().and_then(|()| match &self.callback {
+                None => Ok(Flow::Continue(())),
+                Some(callback) => {
+                    let object = Py::new(py, PyEpisode { inner: episode.clone() })?;
+                    let answer = callback.bind(py).call1((object,))?;
+                    // Only an explicit False stops; None (no return) goes on.
+                    let stop = answer.is_instance_of::<pyo3::types::PyBool>()
+                        && !answer.extract::<bool>()?;
+                    Ok(if stop { Flow::Break(()) } else { Flow::Continue(()) })
+                }
+            });
+            outcome.map_err(|error| {
+                let message = error.to_string();
+                self.error = Some(error);
+                message.into()
+            })
+        })
+    }
+}

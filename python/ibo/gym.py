@@ -1,0 +1,88 @@
+"""The tasks' environments as Gymnasium environments, so that any agent can run on the same
+simulators the optimizer uses.
+
+    >>> import ibo.gym
+    >>> env = ibo.gym.make("reacher")
+    >>> observation, info = env.reset(seed=0)
+    >>> observation, reward, terminated, truncated, info = env.step(env.action_space.sample())
+
+Needs ``gymnasium`` (``pip install gymnasium``). Observations are float64 vectors (unbounded
+boxes); actions are a ``Discrete(n)`` for a discrete environment (CartPole) and a float64
+``Box`` between the environment's limits otherwise. An episode ends with ``terminated`` when
+the simulator ends it (goal, failure) and with ``truncated`` at its time limit.
+"""
+
+from typing import Any, Dict, Optional, Tuple
+
+import numpy as np
+
+try:
+    import gymnasium
+    from gymnasium import spaces
+except ImportError as error:  # pragma: no cover - exercised only without gymnasium
+    raise ImportError(
+        "ibo.gym needs gymnasium: pip install gymnasium"
+    ) from error
+
+from ._ibo import Task
+
+__all__ = ["IboEnv", "make"]
+
+_SEED_LIMIT = 2**63
+
+
+class IboEnv(gymnasium.Env):
+    """A shipped task's simulator (``"cartpole"``, ``"reacher"``, ``"panda"``), stepped by
+    actions. ``reset(seed=s)`` gives the start state the optimizer's episode with seed ``s``
+    starts from."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, task: str = "cartpole"):
+        super().__init__()
+        self.task = Task(task)
+        self._env = self.task.environment()
+        self.observation_space = spaces.Box(
+            low=-np.inf,
+            high=np.inf,
+            shape=(len(self._env.observation_names),),
+            dtype=np.float64,
+        )
+        if self._env.discrete is not None:
+            self.action_space = spaces.Discrete(self._env.discrete)
+        else:
+            self.action_space = spaces.Box(
+                low=np.asarray(self._env.action_minimum, dtype=np.float64),
+                high=np.asarray(self._env.action_maximum, dtype=np.float64),
+                dtype=np.float64,
+            )
+        self._needs_reset = True
+
+    def reset(
+        self, *, seed: Optional[int] = None, options: Optional[Dict[str, Any]] = None
+    ) -> Tuple[np.ndarray, Dict[str, Any]]:
+        super().reset(seed=seed)
+        if seed is not None and 0 <= seed < _SEED_LIMIT:
+            start = int(seed)
+        else:
+            start = int(self.np_random.integers(0, _SEED_LIMIT))
+        observation = self._env.reset(start)
+        self._needs_reset = False
+        return observation, {"start_seed": start}
+
+    def step(self, action: Any) -> Tuple[np.ndarray, float, bool, bool, Dict[str, Any]]:
+        if self._needs_reset:
+            raise RuntimeError("call reset() before step(), and again after an episode ends")
+        if self._env.discrete is not None:
+            values = [float(action)]
+        else:
+            values = np.asarray(action, dtype=np.float64).reshape(-1)
+        observation, reward, terminated, truncated = self._env.step(values)
+        if terminated or truncated:
+            self._needs_reset = True
+        return observation, float(reward), bool(terminated), bool(truncated), {}
+
+
+def make(task: str = "cartpole") -> IboEnv:
+    """The Gymnasium environment of the shipped task ``task``."""
+    return IboEnv(task)

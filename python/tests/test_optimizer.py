@@ -1,0 +1,141 @@
+"""ibo.Optimizer against the Rust optimizer: the same state gives the same next ask in both
+languages, the same seed gives the same run as `ibo optimize --json`, pickling keeps
+everything, and the GIL is released during an ask."""
+
+import copy
+import json
+import pickle
+import subprocess
+import threading
+import time
+
+import numpy as np
+import pytest
+
+import ibo
+
+
+def branin_run(seed: int, evaluations: int) -> ibo.Optimizer:
+    f = ibo.TestFunction("branin")
+    opt = ibo.Optimizer(f.bounds, direction="minimize", seed=seed)
+    for _ in range(evaluations):
+        x = opt.ask()
+        opt.tell(x, f(x))
+    return opt
+
+
+def rust_ask(state_tool, state: str):
+    out = subprocess.run([str(state_tool)], input=state, capture_output=True, text=True,
+                         check=True)
+    answer = json.loads(out.stdout)
+    return answer["x"], answer["state"]
+
+
+@pytest.mark.parametrize("rounds", [3, 12, 17])
+def test_rust_state_to_python_to_rust_gives_the_same_next_ask(state_tool, rounds):
+    """A state written by Rust, loaded in Python, asks the point Rust asks from it; the state
+    Python writes after that ask gives Rust the same following point as Python's."""
+    made = subprocess.run([str(state_tool), "new", "2", "7", str(rounds)], capture_output=True,
+                          text=True, check=True)
+    rust_state = made.stdout.strip()
+    rust_x, _ = rust_ask(state_tool, rust_state)
+    opt = ibo.Optimizer.from_state(rust_state)
+    assert len(opt) == rounds
+    python_x = opt.ask()
+    assert python_x.tolist() == rust_x  # bit for bit
+    f = ibo.TestFunction("branin")
+    opt.tell(python_x, f(python_x))
+    rust_next, _ = rust_ask(state_tool, opt.state())
+    assert opt.ask().tolist() == rust_next
+
+
+def test_the_same_seed_gives_the_run_of_ibo_optimize(ibo_bin):
+    """`ibo optimize --function branin --json` and a Python ask/tell loop with the same seed
+    evaluate the same points and values, bit for bit."""
+    out = subprocess.run(
+        [str(ibo_bin), "optimize", "--function", "branin", "--budget", "16", "--seed", "5",
+         "--json"],
+        capture_output=True, text=True, check=True,
+    )
+    lines = [json.loads(line) for line in out.stdout.splitlines()]
+    rows = [line for line in lines if "iteration" in line]
+    assert len(rows) == 16
+    opt = branin_run(seed=5, evaluations=16)
+    assert opt.X.tolist() == [row["x"] for row in rows]
+    assert opt.y.tolist() == [row["y"] for row in rows]
+
+
+def test_state_pickle_and_copy_continue_identically():
+    opt = branin_run(seed=2, evaluations=13)
+    copies = [
+        ibo.Optimizer.from_state(opt.state()),
+        pickle.loads(pickle.dumps(opt)),
+        copy.deepcopy(opt),
+        copy.copy(opt),
+    ]
+    expected = opt.ask()
+    for other in copies:
+        assert np.array_equal(other.ask(), expected)
+        assert np.array_equal(other.X, opt.X)
+
+
+def test_observations_best_and_prediction():
+    opt = branin_run(seed=1, evaluations=20)
+    assert opt.X.shape == (20, 2) and opt.y.shape == (20,)
+    assert opt.X.dtype == np.float64
+    x_best, y_best = opt.best
+    assert y_best == opt.y.min()
+    assert np.array_equal(x_best, opt.X[np.argmin(opt.y)])
+    mean, sd = opt.predict(opt.X[:3])
+    # Near-noiseless GP: the posterior mean interpolates the observations.
+    assert np.allclose(mean, opt.y[:3], rtol=1e-3, atol=1e-2 * np.ptp(opt.y))
+    assert (sd >= 0).all()
+    assert len(opt.hyperparameters["lengthscales"]) == 2
+    assert opt.config["direction"] == "minimize"
+
+
+def test_empty_optimizer():
+    opt = ibo.Optimizer([(0.0, 1.0)])
+    assert opt.best is None and len(opt) == 0
+    assert opt.X.shape == (0, 1) and opt.y.shape == (0,)
+    assert opt.hyperparameters is None
+    assert opt.names == ["x0"] and opt.direction == "maximize"
+
+
+def test_tell_accepts_lists_tuples_and_arrays():
+    opt = ibo.Optimizer([(0.0, 1.0), (0.0, 2.0)], names=["gain", "offset"])
+    opt.tell([0.1, 0.2], 1.0)
+    opt.tell((0.3, 0.4), 2.0)
+    opt.tell(np.array([0.5, 0.6]), 3.0)
+    opt.tell(np.array([0.7, 0.8], dtype=np.float32), 4)
+    assert len(opt) == 4 and opt.names == ["gain", "offset"]
+    assert opt.best[1] == 4.0
+
+
+def test_the_gil_is_released_during_an_ask():
+    """While one thread asks (tens of milliseconds at n = 80, d = 8), another Python thread
+    runs: it records a time strictly inside the middle half of the ask. With the GIL held
+    through the ask, no Python code could run then."""
+    rng = np.random.default_rng(0)
+    opt = ibo.Optimizer([(0.0, 1.0)] * 8, seed=0)
+    for _ in range(80):
+        x = rng.random(8)
+        opt.tell(x, float(-((x - 0.3) ** 2).sum()))
+    window = {}
+
+    def ask():
+        window["start"] = time.perf_counter()
+        opt.ask()
+        window["end"] = time.perf_counter()
+
+    ticks = []
+    worker = threading.Thread(target=ask)
+    worker.start()
+    while worker.is_alive():
+        ticks.append(time.perf_counter())
+        time.sleep(0.0005)
+    worker.join()
+    start, end = window["start"], window["end"]
+    assert end - start > 0.01, "the ask is too short for this test"
+    middle = [t for t in ticks if start + 0.25 * (end - start) < t < start + 0.75 * (end - start)]
+    assert middle, f"no tick during the ask of {end - start:.3f} s"

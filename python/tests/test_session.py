@@ -1,0 +1,185 @@
+"""ibo.InteractiveSession: Algorithm 1 step by step and through the run loop, against
+`ibo optimize --mode ...`, and what survives a failing objective."""
+
+import json
+import pickle
+import subprocess
+
+import numpy as np
+import pytest
+
+import ibo
+
+
+def sphere(x):
+    return float(((np.asarray(x) - 1.0) ** 2).sum())
+
+
+def test_the_run_loop_gives_the_run_of_ibo_optimize_mixture(ibo_bin):
+    """`ibo optimize --mode mixture` with the simulated DM (reference: Branin's first
+    minimizer) and the same loop from Python give the same episodes, answers included."""
+    out = subprocess.run(
+        [str(ibo_bin), "optimize", "--function", "branin", "--budget", "18", "--seed", "4",
+         "--mode", "mixture", "--metric", "regular", "--every", "5", "--json"],
+        capture_output=True, text=True, check=True,
+    )
+    rows = [r for r in map(json.loads, out.stdout.splitlines()) if "iteration" in r]
+    f = ibo.TestFunction("branin")
+    session = ibo.InteractiveSession(f.bounds, direction="minimize", seed=4, mode="mixture",
+                                     metric=ibo.Metric.regular(5))
+    dm = ibo.SimulatedDecisionMaker(f.minimizers[0], f.bounds)
+    episodes = session.run(lambda x: f(x), dm, budget=18)
+    assert [e.source for e in episodes] == [r["source"] for r in rows]
+    assert [e.x.tolist() for e in episodes] == [r["x"] for r in rows]
+    assert [e.y for e in episodes] == [r["y"] for r in rows]
+    for episode, row in zip(episodes, rows):
+        if "feedback" in row:
+            assert episode.feedback.kind == row["feedback"]["kind"]
+            assert episode.feedback.x_user.tolist() == row["feedback"]["x_user"]
+            assert episode.feedback.preferred == row["feedback"]["preferred"]
+        else:
+            assert episode.feedback is None
+    assert session.sources.count("dm") == 2  # episodes 10 and 15
+    assert session.interactions == 2
+
+
+def test_step_by_step_with_every_kind_of_feedback():
+    session = ibo.InteractiveSession([(-3.0, 3.0)] * 2, direction="minimize", mode="mixture",
+                                     metric=ibo.Metric.regular(2), seed=1)
+    answers = [
+        ibo.Mixture([1.0, 1.0], [True, False]),
+        ibo.Shaping([0.9, 1.1]),
+        ibo.Preference([False, True]),
+        ibo.Skip(),
+        {"kind": "mixture", "x_user": [1.0, 0.9], "preferred": [True, True]},
+    ]
+    asked = 0
+    while session.episode < 20:
+        step = session.next_step()
+        if isinstance(step, ibo.Query):
+            assert step.allowed == ["mixture", "shaping", "preference"] or set(step.allowed) == {
+                "mixture", "shaping", "preference"}
+            assert step.best_return == session.best[1]
+            answer = answers[asked % len(answers)]
+            asked += 1
+            x = session.answer(answer)
+            if x is None:  # skip: this episode's BO point
+                assert isinstance(answer, ibo.Skip)
+                continue
+            session.tell(sphere(x))
+        else:
+            assert step.source in ("init", "bo")
+            session.tell(sphere(step.x), x=step.x)
+    assert asked >= 5
+    assert session.skipped, "the Skip was recorded"
+    mean, variance = session.proposal
+    assert mean.shape == (2,) and (variance > 0).all()
+    assert session.best[1] < 0.5
+
+
+def test_a_resumed_session_continues_at_the_same_step():
+    session = ibo.InteractiveSession([(-3.0, 3.0)] * 2, mode="shaping",
+                                     metric=ibo.Metric.regular(3), seed=2, direction="minimize")
+    while True:
+        step = session.next_step()
+        if isinstance(step, ibo.Query):
+            break
+        session.tell(sphere(step.x))
+    saved, pickled = session.state(), pickle.dumps(session)
+    for restored in (ibo.InteractiveSession.from_state(saved), pickle.loads(pickled)):
+        again = restored.next_step()
+        assert isinstance(again, ibo.Query) and again.episode == step.episode
+        x = restored.answer(ibo.Shaping(step.x_best * 0.5))
+        restored.tell(sphere(x))
+        assert restored.sources[-1] == "dm"
+        following = restored.next_step()
+        assert isinstance(following, ibo.Evaluate)
+    # Both restorations took the same path.
+    a = ibo.InteractiveSession.from_state(saved)
+    b = pickle.loads(pickled)
+    for s in (a, b):
+        s.next_step()
+        s.tell(sphere(s.answer(ibo.Shaping(step.x_best * 0.5))))
+    assert np.array_equal(a.next_step().x, b.next_step().x)
+
+
+def test_an_objective_exception_ends_the_run_with_its_traceback_and_keeps_every_episode():
+    calls = []
+
+    def robot(x):
+        calls.append(x)
+        if len(calls) == 7:
+            raise RuntimeError("emergency stop pressed")
+        return sphere(x)
+
+    session = ibo.InteractiveSession([(-3.0, 3.0)] * 2, mode="baseline", direction="minimize")
+    with pytest.raises(RuntimeError, match="emergency stop pressed") as caught:
+        session.run(robot, budget=20)
+    assert caught.traceback[-1].name == "robot"  # the frame that raised is kept
+    assert session.episode == 6
+    assert np.array_equal(session.X, np.array(calls[:6]))
+    # The failed point is still open: the run resumes with it.
+    assert np.array_equal(session.open_step.x, calls[6])
+    episodes = session.run(sphere, budget=10)
+    assert [e.episode for e in episodes] == [6, 7, 8, 9]
+    assert np.array_equal(episodes[0].x, calls[6])
+
+
+def test_a_dm_exception_and_a_callback_stop():
+    session = ibo.InteractiveSession([(-3.0, 3.0)] * 2, mode="shaping", seed=3,
+                                     metric=ibo.Metric.regular(4), direction="minimize")
+
+    def dm(query):
+        raise KeyError("the operator left")
+
+    with pytest.raises(KeyError):
+        session.run(sphere, dm, budget=20)
+    # Regular every 4 after the 10 design points: the first query is at episode 12.
+    assert session.episode == 12 and isinstance(session.open_step, ibo.Query)
+    assert session.open_step.episode == 12
+    seen = []
+
+    def callback(episode):
+        seen.append(episode.episode)
+        return episode.episode < 14
+
+    episodes = session.run(sphere, lambda q: ibo.Shaping(q.x_best), budget=30, callback=callback)
+    assert seen == [12, 13, 14] and len(episodes) == 3
+    assert episodes[0].source == "dm" and episodes[0].feedback.kind == "shaping"
+
+
+def test_a_task_as_the_objective_uses_each_episodes_seed():
+    task = ibo.Task("reacher")
+    session = ibo.InteractiveSession(task.bounds, names=task.names, mode="mixture",
+                                     metric=ibo.Metric.regular(6), seed=0)
+    dm = ibo.SimulatedDecisionMaker(task.x_ref, task, seed=1)
+    episodes = session.run(task, dm, budget=8)
+    assert len(episodes) == 8
+    for e in episodes:
+        assert e.y == task.evaluate(e.x, seed=e.seed)
+
+
+def test_the_simulated_dm_keeps_its_stream_across_runs():
+    """Two runs of 12 with one DM equal one run of 24: the DM's noise stream carries on."""
+    f = ibo.TestFunction("branin")
+
+    def session():
+        return ibo.InteractiveSession(f.bounds, direction="minimize", mode="shaping",
+                                      metric=ibo.Metric.regular(3), seed=9)
+
+    dm_a = ibo.SimulatedDecisionMaker(f.minimizers[0], f.bounds, noise_sd=0.05)
+    a = session()
+    a.run(lambda x: f(x), dm_a, budget=12)
+    a.run(lambda x: f(x), dm_a, budget=24)
+    dm_b = ibo.SimulatedDecisionMaker(f.minimizers[0], f.bounds, noise_sd=0.05)
+    b = session()
+    b.run(lambda x: f(x), dm_b, budget=24)
+    assert np.array_equal(a.X, b.X)
+
+
+def test_an_optimizer_gives_its_settings():
+    opt = ibo.Optimizer([(0.0, 1.0)] * 3, kernel="matern52", seed=11, initial_points=4)
+    session = ibo.InteractiveSession(opt, mode="preference")
+    assert session.optimizer.config["kernel"] == "matern52"
+    assert session.optimizer.config["initial_points"] == 4
+    assert session.mode == "preference"
