@@ -16,7 +16,7 @@ if ! command -v node >/dev/null || ! command -v npm >/dev/null; then
     apt-get update
     apt-get install -y nodejs npm
 fi
-if [ ! -d tests/browser/node_modules/playwright-core ]; then
+if [ ! -d tests/browser/node_modules/playwright-core ] || [ ! -d tests/browser/node_modules/axe-core ]; then
     echo "== npm ci (tests/browser)"
     (cd tests/browser && npm ci --no-audit --no-fund)
 fi

@@ -19,7 +19,8 @@ echo "== pip install ./python (maturin, release build)"
 "$venv/bin/pip" install --quiet --force-reinstall --no-deps ./python
 echo "== cargo build (the ibo command and the optimizer_state example the tests compare with)"
 cargo build --locked -p ibo-cli
-cargo build --locked -p ibo-core --example optimizer_state
+# With the workspace's feature set, so that `cargo test --workspace`'s build is reused.
+cargo build --locked --workspace --exclude ibo-ros2 --example optimizer_state
 echo "== pytest python/tests"
 # Run from python/tests' parent's parent so that `import ibo` finds the installed package,
 # not the source tree (which has no compiled module).

@@ -4,7 +4,8 @@
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
 import { spawn } from 'node:child_process';
-import { mkdtempSync, mkdirSync, rmSync } from 'node:fs';
+import { mkdtempSync, mkdirSync, readFileSync, rmSync } from 'node:fs';
+import { createServer } from 'node:net';
 import { tmpdir } from 'node:os';
 import { join, resolve, dirname } from 'node:path';
 import { fileURLToPath } from 'node:url';
@@ -16,10 +17,27 @@ const artifacts = join(root, 'artifacts', 'browser');
 mkdirSync(artifacts, { recursive: true });
 const scratch = mkdtempSync(join(tmpdir(), 'ibo-browser-'));
 let context;
+const axeSource = readFileSync(join(root, 'tests', 'browser', 'node_modules', 'axe-core', 'axe.min.js'), 'utf8');
+const VIEWPORTS = [
+  { width: 390, height: 844, name: 'phone' },
+  { width: 820, height: 1180, name: 'tablet' },
+  { width: 1280, height: 800, name: 'laptop' },
+  { width: 1920, height: 1080, name: 'desktop' },
+];
 
-/** Starts `ibo serve` on a free port and resolves with {url, child} once it prints its URL. */
-function serve(args) {
-  const child = spawn(binary, ['serve', '--port', '0', ...args], { stdio: ['ignore', 'pipe', 'pipe'] });
+/** A free TCP port on 127.0.0.1 (for a server that must come back on the same port). */
+function freePort() {
+  return new Promise((resolvePromise, reject) => {
+    const server = createServer();
+    server.once('error', reject);
+    server.listen(0, '127.0.0.1', () => { const { port } = server.address(); server.close(() => resolvePromise(port)); });
+  });
+}
+
+/** Starts `ibo serve` (on a free port unless `port` is given) and resolves with {url, child}
+ * once it prints its URL. */
+function serve(args, port = 0) {
+  const child = spawn(binary, ['serve', '--port', String(port), ...args], { stdio: ['ignore', 'pipe', 'pipe'] });
   return new Promise((resolvePromise, reject) => {
     let out = '';
     let err = '';
@@ -93,6 +111,75 @@ function watch(page, allowed = []) {
   return problems;
 }
 
+
+/** Runs axe-core in `page` and returns its serious and critical violations, one line each. */
+async function accessibility(page) {
+  await page.evaluate(axeSource);
+  const result = await page.evaluate(async () => window.axe.run(document, { resultTypes: ['violations'] }));
+  return result.violations.filter((v) => v.impact === 'serious' || v.impact === 'critical')
+    .map((v) => `${v.impact}: ${v.id} (${v.help}) at ${v.nodes.map((n) => n.target.join(' ')).slice(0, 3).join(', ')}`);
+}
+
+/** Nothing overflows the viewport sideways, and every visible control can be scrolled to and
+ * is the element found at its own centre (not covered, not cut off). */
+async function layoutProblems(page) {
+  return page.evaluate(async () => {
+    const problems = [];
+    const width = document.documentElement.clientWidth;
+    if (document.documentElement.scrollWidth > width + 1) problems.push(`page is ${document.documentElement.scrollWidth} px wide in a ${width} px viewport`);
+    for (const card of document.querySelectorAll('.card')) {
+      const r = card.getBoundingClientRect();
+      if (r.right > width + 1 || r.left < -1) problems.push(`card #${card.id} spans ${r.left.toFixed(0)}..${r.right.toFixed(0)} px`);
+    }
+    const controls = [...document.querySelectorAll('button, input, select, a[href], summary')].filter((e) => e.offsetParent !== null && !e.closest('[hidden]'));
+    for (const e of controls) {
+      e.scrollIntoView({ block: 'center', inline: 'center' });
+      await new Promise((r) => requestAnimationFrame(r));
+      const r = e.getBoundingClientRect();
+      const label = e.id || e.textContent.trim().slice(0, 30) || e.tagName;
+      if (r.width < 1 || r.height < 1) { problems.push(`${label} has no size`); continue; }
+      const x = Math.min(width - 1, Math.max(0, r.left + r.width / 2)), y = Math.min(window.innerHeight - 1, Math.max(0, r.top + r.height / 2));
+      const hit = document.elementFromPoint(x, y);
+      if (!hit || !(hit === e || e.contains(hit) || hit.contains(e) || (hit.tagName === 'LABEL' && hit.control === e))) problems.push(`${label} is covered by ${hit ? hit.tagName + '#' + hit.id : 'nothing'}`);
+      if (r.left < -1 || r.right > width + 1) {
+        // Inside a horizontally scrolling table the control is reachable by scrolling it.
+        const scroller = e.closest('.table-wrap');
+        if (!scroller) problems.push(`${label} lies outside the viewport (${r.left.toFixed(0)}..${r.right.toFixed(0)})`);
+      }
+      const small = e.matches('input[type=checkbox], button, a.button, select') && (r.width < 24 || r.height < 24);
+      if (small) problems.push(`${label} is ${r.width.toFixed(0)}x${r.height.toFixed(0)} px, under the 24 px target size`);
+    }
+    window.scrollTo(0, 0);
+    return problems;
+  });
+}
+
+/** Presses Tab until `predicate(document.activeElement)` holds (at most 400 times). */
+async function tabTo(page, predicate, argument) {
+  for (let i = 0; i < 400; i++) {
+    if (await page.evaluate(predicate, argument)) return;
+    await page.keyboard.press('Tab');
+  }
+  throw new Error('Tab never reached the control');
+}
+
+/** Drags the preview's first action curve at time `t` (seconds) by `dy` pixels, as a mouse
+ * would. Returns the pointer path's start. */
+async function dragCurve(page, t, dy) {
+  const point = await page.evaluate((time) => {
+    const m = window.ibo.previewMap;
+    const s = window.ibo.session;
+    const u = window.ibo.policyActionAt(window.ibo.xUser, time);
+    const rect = document.getElementById('preview').getBoundingClientRect();
+    return { x: rect.left + m.sx(time), y: rect.top + m.sy(u[0]), dims: s.environment.action_names.length };
+  }, t);
+  await page.mouse.move(point.x, point.y);
+  await page.mouse.down();
+  for (let k = 1; k <= 6; k++) await page.mouse.move(point.x, point.y + (dy * k) / 6);
+  await page.mouse.up();
+  return point;
+}
+
 before(async () => {
   context = await chromium.launchPersistentContext(join(scratch, 'profile'), {
     executablePath: '/usr/bin/chromium',
@@ -134,7 +221,28 @@ test('a person shapes the best CartPole policy, marks a parameter preferred and 
     assert.equal(edit.x[0], query.x_best[0], 'untouched parameters keep x_best exactly');
     const times = edit.times.sort((a, b) => a - b);
     console.log(`# preview redraw per slider input: median ${times[times.length >> 1].toFixed(2)} ms, max ${times[times.length - 1].toFixed(2)} ms over ${times.length} inputs (one frame = 16.7 ms)`);
+    // Typed values: garbage and out-of-bounds values are named with the bounds and block
+    // Evaluate; a decimal comma is read as one; the slider repairs a bad field; the wheel over
+    // a focused field changes nothing.
+    const field = page.locator('#p3-value');
+    await field.fill('abc');
+    assert.match(await page.locator('#message').innerText(), /"abc" is not a number/);
+    assert.ok(await page.locator('#evaluate').isDisabled(), 'Evaluate is disabled while a field is bad');
+    await field.fill('1,5');
+    assert.match(await page.locator('#message').innerText(), /1\.5 is outside its bounds \[-1, 1\]/);
+    await dragSlider(page, 3, 0.3);
+    assert.ok(!(await page.locator('#evaluate').isDisabled()), 'the slider repaired the field: Evaluate is enabled again');
+    assert.equal(await page.locator('#message').innerText(), '');
+    await field.fill('0,25');
+    assert.equal(await page.evaluate(() => window.ibo.xUser[3]), 0.25, 'a decimal comma');
+    await field.focus();
+    const box3 = await field.boundingBox();
+    await page.mouse.move(box3.x + box3.width / 2, box3.y + box3.height / 2);
+    await page.mouse.wheel(0, -300);
+    assert.equal(await page.evaluate(() => window.ibo.xUser[3]), 0.25, 'the wheel changed nothing');
+    edit.x[3] = 0.25;
     await page.locator('#parameters tbody tr').nth(9).locator('input[type=checkbox]').check();
+    assert.match(await page.locator('#parameters tbody tr').nth(1).locator('.what').innerText(), /vote for pushing right near/);
     await page.screenshot({ path: join(artifacts, '2-cartpole-edited.png'), fullPage: true });
 
     await page.click('#evaluate');
@@ -191,12 +299,306 @@ for (const env of ['panda', 'reacher']) {
       await page.waitForFunction(() => window.ibo.shown, null, { timeout: 30000 });
       const check = await representationMismatch(page);
       assert.ok(check.worst < 1e-9, `JS and Rust actions differ by ${check.worst} over ${check.steps} steps`);
+      // Each parameter says what it does: a time-basis weight names its action and window.
+      assert.match(await page.locator('#parameters tbody tr').first().locator('.what').innerText(), /around t = 0\.00 s \(±0\.\d+ s\)/);
       await dragSlider(page, 1, 0.9);
       await page.waitForTimeout(2500);
       await page.screenshot({ path: join(artifacts, `4-${env}-query.png`), fullPage: true });
+      // The scrubber pauses the animation at the chosen step; the speed applies to the next play.
+      const steps = await page.evaluate(() => window.ibo.shown.rollout.trace.steps.length);
+      await page.locator('#scrub').evaluate((e, v) => { e.value = v; e.dispatchEvent(new Event('input', { bubbles: true })); }, String(Math.floor(steps / 2)));
+      assert.equal(await page.evaluate(() => window.ibo.player.playing), false);
+      assert.match(await page.locator('#scene-time').innerText(), new RegExp(`step ${Math.floor(steps / 2)} of ${steps}`));
+      await page.selectOption('#speed', '2');
+      assert.equal(await page.evaluate(() => window.ibo.player.speed), 2);
+      // The history table replays an episode; so does a click on its point of the curve.
+      await page.locator('#history tbody tr').nth(1).locator('button').click();
+      await page.waitForFunction(() => window.ibo.shown.rollout.episode === 1, null, { timeout: 30000 });
+      const point = await page.evaluate(() => {
+        const r = window.ibo.history[0];
+        const rect = document.getElementById('curve').getBoundingClientRect();
+        return { x: rect.left + window.ibo.curveMap.sx(r.episode + 1), y: rect.top + window.ibo.curveMap.sy(r.y) };
+      });
+      await page.mouse.click(point.x, point.y);
+      await page.waitForFunction(() => window.ibo.shown.rollout.episode === 0, null, { timeout: 30000 });
+      // An edit's rollout is drawn over the best policy's.
+      await page.click('#evaluate');
+      await page.waitForFunction(() => window.ibo.shown && window.ibo.shown.caption.startsWith('Your edit') && window.ibo.shown.compare, null, { timeout: 30000 });
+      await page.waitForTimeout(1500);
+      await page.screenshot({ path: join(artifacts, `5-${env}-edit-over-best.png`), fullPage: true });
       assert.deepEqual(problems, [], `the ${env} page had no page or console error`);
     } finally {
       await stop(child);
     }
   });
 }
+
+/** Answers every query of the page until the session is finished, with `answer(page, query)`. */
+async function finishSession(page, answer) {
+  let answered = 0;
+  for (;;) {
+    await page.waitForFunction(() => {
+      const s = window.ibo.status;
+      return s && (s.phase === 'finished' || (s.phase === 'waiting' && window.ibo.queryEpisode === s.query.episode &&
+        window.ibo.answeredHere !== s.query.episode && !window.ibo.busy));
+    }, null, { timeout: 120000 });
+    const status = await page.evaluate(() => window.ibo.status);
+    if (status.phase === 'finished') return answered;
+    await answer(page, status.query, answered);
+    answered += 1;
+    await page.waitForFunction((n) => !window.ibo.status || window.ibo.status.phase !== 'waiting' || window.ibo.status.query.episode !== n, status.query.episode, { timeout: 120000 });
+  }
+}
+
+test('every viewport: nothing overflows, every control is reachable, no serious accessibility violation', async () => {
+  for (const viewport of VIEWPORTS) {
+    const session = join(scratch, `viewport-${viewport.name}.sqlite`);
+    const { url, child } = await serve(['--env', 'reacher', '--every', '3', '--init', '3', '--episodes', '8', '--session', session]);
+    const page = await context.newPage();
+    try {
+      await page.setViewportSize({ width: viewport.width, height: viewport.height });
+      const problems = watch(page);
+      await page.goto(url);
+      await waitForQuery(page);
+      await page.waitForFunction(() => window.ibo.shown, null, { timeout: 30000 });
+      const tag = `${viewport.name}-${viewport.width}x${viewport.height}`;
+      assert.deepEqual(await layoutProblems(page), [], `${tag}: layout with a query open`);
+      assert.deepEqual(await accessibility(page), [], `${tag}: accessibility with a query open`);
+      await page.screenshot({ path: join(artifacts, `viewport-${tag}-1-query.png`), fullPage: true });
+      // The optimizer-running state, rendered from the real status with the phase changed.
+      const real = await page.evaluate(() => window.ibo.status);
+      await page.evaluate((s) => window.ibo.applyStatus(Object.assign({}, s, { phase: 'running', source: 'bo', x: null, episode: s.completed })), real);
+      assert.deepEqual(await accessibility(page), [], `${tag}: accessibility while the optimizer runs`);
+      await page.screenshot({ path: join(artifacts, `viewport-${tag}-0-running.png`), fullPage: true });
+      await page.evaluate((s) => window.ibo.applyStatus(s), real);
+      await waitForQuery(page);
+      await dragSlider(page, 0, 0.7);
+      await page.click('#evaluate');
+      await page.locator('#result').waitFor({ state: 'visible', timeout: 30000 });
+      await page.waitForFunction(() => document.activeElement && document.activeElement.id === 'result', null, { timeout: 30000 });
+      assert.deepEqual(await accessibility(page), [], `${tag}: accessibility with the result shown`);
+      await page.screenshot({ path: join(artifacts, `viewport-${tag}-2-result.png`), fullPage: true });
+      await finishSession(page, async (p) => { await p.click('#skip'); });
+      await page.waitForFunction(() => window.ibo.status.phase === 'finished', null, { timeout: 60000 });
+      assert.match(await page.locator('#instructions').innerText(), /finished.*CSV.*JSON/s);
+      assert.ok(await page.locator('#p0-slider').isDisabled(), 'finished: the sliders are disabled');
+      assert.deepEqual(await layoutProblems(page), [], `${tag}: layout when finished`);
+      assert.deepEqual(await accessibility(page), [], `${tag}: accessibility when finished`);
+      await page.screenshot({ path: join(artifacts, `viewport-${tag}-3-finished.png`), fullPage: true });
+      // The download buttons serve the log.
+      const csv = await page.evaluate(async () => (await fetch(document.getElementById('download-csv').href)).text());
+      assert.equal(csv.trim().split('\n').length, 1 + 8, 'CSV: a header and one line per episode');
+      assert.deepEqual(problems, [], `${tag}: no page or console error`);
+    } finally {
+      await page.close();
+      await stop(child);
+    }
+  }
+});
+
+test('a full session by keyboard only', async () => {
+  const session = join(scratch, 'keyboard.sqlite');
+  const { url, child } = await serve(['--env', 'reacher', '--every', '4', '--init', '4', '--episodes', '12', '--session', session]);
+  try {
+    const page = await context.newPage();
+    const problems = watch(page);
+    await page.goto(url);
+    const answered = await finishSession(page, async (p, query, n) => {
+      const value = n === 0 ? '0.25' : '-0,5';
+      await tabTo(p, () => document.activeElement && document.activeElement.id === 'p1-value');
+      await p.keyboard.press('Control+A');
+      await p.keyboard.type(value);
+      await p.keyboard.press('Tab'); // to the preferred box of the same row
+      assert.equal(await p.evaluate(() => document.activeElement.id), 'p1-preferred');
+      await p.keyboard.press('Space');
+      await tabTo(p, () => document.activeElement && document.activeElement.id === 'evaluate');
+      await p.keyboard.press('Enter');
+      await p.waitForFunction((e) => window.ibo.history.some((r) => r.episode === e && r.source === 'dm'), query.episode, { timeout: 30000 });
+      const row = await p.evaluate((e) => window.ibo.history.find((r) => r.episode === e), query.episode);
+      assert.equal(row.x[1], n === 0 ? 0.25 : -0.5, 'the typed value was evaluated');
+      assert.deepEqual(row.feedback.preferred.map((f, i) => (f ? i : -1)).filter((i) => i >= 0), [1]);
+      // Focus goes to the result once the answer is acknowledged, not to the page's body.
+      await p.waitForFunction(() => document.activeElement && document.activeElement.id === 'result', null, { timeout: 30000 });
+    });
+    assert.equal(answered, 2);
+    await page.screenshot({ path: join(artifacts, 'keyboard-finished.png'), fullPage: true });
+    assert.deepEqual(problems, []);
+  } finally {
+    await stop(child);
+  }
+});
+
+test('a full session on a 390 px wide phone', async () => {
+  const session = join(scratch, 'phone.sqlite');
+  const { url, child } = await serve(['--env', 'cartpole', '--every', '4', '--init', '4', '--episodes', '13', '--session', session]);
+  const page = await context.newPage();
+  try {
+    await page.setViewportSize({ width: 390, height: 844 });
+    const problems = watch(page);
+    await page.goto(url);
+    const answered = await finishSession(page, async (p, query, n) => {
+      assert.deepEqual(await layoutProblems(p), [], 'phone layout');
+      await dragSlider(p, n + 1, 0.8);
+      await p.locator('#p0-preferred').check();
+      await p.locator('#evaluate').click();
+      await p.waitForFunction((e) => window.ibo.history.some((r) => r.episode === e && r.source === 'dm'), query.episode, { timeout: 30000 });
+    });
+    assert.equal(answered, 3);
+    await page.screenshot({ path: join(artifacts, 'phone-finished.png'), fullPage: true });
+    assert.deepEqual(problems, []);
+  } finally {
+    await page.close();
+    await stop(child);
+  }
+});
+
+test('a session in which every answer is a drag of the action curve', async () => {
+  const session = join(scratch, 'drag.sqlite');
+  const { url, child } = await serve(['--env', 'reacher', '--every', '3', '--init', '3', '--episodes', '10', '--session', session]);
+  try {
+    const page = await context.newPage();
+    const problems = watch(page);
+    await page.goto(url);
+    const answered = await finishSession(page, async (p, query, n) => {
+      const before = await p.evaluate(() => window.ibo.xUser.slice());
+      await dragCurve(p, 0.25 + 0.2 * n, n % 2 ? 35 : -35);
+      const drag = await p.evaluate(() => ({ drag: window.ibo.lastDrag, x: window.ibo.xUser.slice(), dragged: [...window.ibo.dragged].sort((a, b) => a - b), times: window.ibo.previewTimes.slice(-6) }));
+      assert.ok(drag.drag, 'the drag was projected');
+      assert.ok(drag.dragged.length > 0 && drag.dragged.every((i) => drag.drag.indices.includes(i)), `dragged ${drag.dragged}`);
+      assert.ok(drag.x.some((v, i) => Math.abs(v - before[i]) > 1e-6), 'the parameters followed the drag');
+      // The projection is the bounded least-squares optimum (KKT: zero gradient inside the
+      // bounds, pointing outward at an active bound) and fits the target better than the
+      // policy it started from.
+      const bounds = await p.evaluate((idx) => idx.map((i) => window.ibo.session.parameters[i]), drag.drag.indices);
+      drag.drag.weights.forEach((w, j) => {
+        const g = drag.drag.gradient[j];
+        const { lower, upper } = bounds[j];
+        if (w > lower + 1e-9 && w < upper - 1e-9) assert.ok(Math.abs(g) < 1e-8, `interior weight ${j}: gradient ${g}`);
+        else if (w <= lower + 1e-9) assert.ok(g >= -1e-7, `weight ${j} at its lower bound: gradient ${g}`);
+        else assert.ok(g <= 1e-7, `weight ${j} at its upper bound: gradient ${g}`);
+      });
+      const startResidual = await p.evaluate(({ before: theta, drag: d }) => d.samples.reduce((a, t, k) => a + (window.ibo.policyActionAt(theta, t)[d.d] - d.target[k]) ** 2, 0), { before, drag: drag.drag });
+      assert.ok(drag.drag.residual < startResidual, `the projection fits the drag (${drag.drag.residual} < ${startResidual})`);
+      await p.click('#prefer-dragged');
+      await p.click('#evaluate');
+      await p.waitForFunction((e) => window.ibo.history.some((r) => r.episode === e && r.source === 'dm'), query.episode, { timeout: 30000 });
+      const row = await p.evaluate((e) => window.ibo.history.find((r) => r.episode === e), query.episode);
+      assert.deepEqual(row.x, drag.x, 'the dragged parameters were evaluated');
+      assert.deepEqual(row.feedback.preferred.map((f, i) => (f ? i : -1)).filter((i) => i >= 0), drag.dragged);
+      // The Rust rollout of the dragged parameters takes the actions the page's projection
+      // computed with its JS representation.
+      await p.waitForFunction((e) => window.ibo.shown && window.ibo.shown.rollout.episode === e, query.episode, { timeout: 30000 });
+      const check = await representationMismatch(p);
+      assert.ok(check.worst < 1e-9, `JS and Rust actions differ by ${check.worst}`);
+      if (n === 0) await p.screenshot({ path: join(artifacts, 'drag-result.png'), fullPage: true });
+    });
+    assert.equal(answered, 3);
+    const times = (await page.evaluate(() => window.ibo.previewTimes.slice())).sort((a, b) => a - b);
+    console.log(`# drag: projection and redraw per pointer move: median ${times[times.length >> 1].toFixed(2)} ms, max ${times[times.length - 1].toFixed(2)} ms over ${times.length} moves (one frame = 16.7 ms)`);
+    assert.deepEqual(problems, []);
+  } finally {
+    await stop(child);
+  }
+});
+
+test('two tabs: the one that did not answer keeps its draft and says so', async () => {
+  const session = join(scratch, 'tabs.sqlite');
+  const { url, child } = await serve(['--env', 'cartpole', '--every', '4', '--init', '4', '--episodes', '12', '--session', session]);
+  try {
+    const a = await context.newPage();
+    const b = await context.newPage();
+    const problems = watch(a).concat(watch(b));
+    await a.goto(url);
+    await b.goto(url);
+    await waitForQuery(a);
+    await waitForQuery(b);
+    const query = await a.evaluate(() => window.ibo.status.query);
+    await dragSlider(b, 4, 0.9);
+    const draft = await b.evaluate(() => window.ibo.xUser.slice());
+    await a.click('#skip');
+    await b.waitForFunction(() => /answered in another tab/.test(document.getElementById('message').textContent), null, { timeout: 30000 });
+    assert.match(await b.locator('#message').innerText(), /1 values moved.*kept/s);
+    assert.match(await b.locator('#message').innerText(), new RegExp(`episode ${query.episode + 1}\\b`), 'episodes count from 1');
+    // The stale tab never offers Evaluate for the closed query: its controls belong to the
+    // next query, if the optimizer has already reached it, or are disabled.
+    const stale = await b.evaluate(() => ({ shown: window.ibo.queryEpisode, open: window.ibo.status.phase === 'waiting' ? window.ibo.status.query.episode : null, disabled: document.getElementById('evaluate').disabled }));
+    assert.notEqual(stale.shown, query.episode, 'the closed query is no longer shown');
+    assert.ok(stale.disabled || stale.open === stale.shown, `Evaluate is enabled only for an open query: ${JSON.stringify(stale)}`);
+    assert.ok(await b.locator('#restore').isVisible() || stale.shown === null, 'the draft can be restored at the next query');
+    await b.screenshot({ path: join(artifacts, 'tabs-stale.png'), fullPage: true });
+    assert.match(await a.locator('#result').innerText(), /You skipped the query of episode/);
+    await waitForQuery(b);
+    await b.click('#restore');
+    const restored = await b.evaluate(() => window.ibo.xUser.slice());
+    assert.equal(restored[4], draft[4], 'the draft came back');
+    await b.click('#evaluate');
+    await b.locator('#result').waitFor({ state: 'visible', timeout: 30000 });
+    await a.waitForFunction(() => /answered in another tab/.test(document.getElementById('message').textContent), null, { timeout: 30000 });
+    assert.deepEqual(problems, []);
+  } finally {
+    await stop(child);
+  }
+});
+
+test('the server dies and comes back: the page says so, keeps the edit, and goes on', async () => {
+  const session = join(scratch, 'dies.sqlite');
+  const port = await freePort();
+  const args = ['--env', 'reacher', '--every', '3', '--init', '3', '--episodes', '9', '--session', session];
+  let { url, child } = await serve(args, port);
+  try {
+    const page = await context.newPage();
+    // Requests that fail while the server is down are logged by the browser itself.
+    const problems = watch(page, [/ERR_CONNECTION_REFUSED/, /Failed to load resource/]);
+    await page.goto(url);
+    await waitForQuery(page);
+    await dragSlider(page, 2, 0.8);
+    const edit = await page.evaluate(() => window.ibo.xUser.slice());
+    child.kill('SIGKILL');
+    await new Promise((r) => child.once('exit', r));
+    await page.locator('#connection').waitFor({ state: 'visible', timeout: 30000 });
+    assert.match(await page.locator('#connection').innerText(), /cannot be reached/);
+    assert.ok(await page.locator('#evaluate').isDisabled(), 'no answer can be sent while the server is down');
+    await page.screenshot({ path: join(artifacts, 'server-down.png'), fullPage: true });
+    assert.deepEqual(await accessibility(page), [], 'accessibility while the server is down');
+    ({ url, child } = await serve(args, port));
+    await page.locator('#connection').waitFor({ state: 'hidden', timeout: 30000 });
+    await page.waitForFunction(() => !document.getElementById('evaluate').disabled, null, { timeout: 30000 });
+    assert.deepEqual(await page.evaluate(() => window.ibo.xUser.slice()), edit, 'the edit survived');
+    await page.click('#evaluate');
+    await page.locator('#result').waitFor({ state: 'visible', timeout: 30000 });
+    assert.match(await page.locator('#result').innerText(), /ran your edit/);
+    assert.deepEqual(problems, []);
+  } finally {
+    await stop(child);
+  }
+});
+
+test('preference mode says what it does; a page opened without the token explains itself', async () => {
+  const session = join(scratch, 'preference.sqlite');
+  const { url, child } = await serve(['--env', 'reacher', '--mode', 'preference', '--every', '3', '--init', '3', '--episodes', '6', '--session', session, '--token', 'browser-token-1']);
+  try {
+    const page = await context.newPage();
+    const problems = watch(page, [/status of 401/]);
+    // Without the token: a readable page, not raw JSON.
+    const response = await page.goto(url.split('?')[0]);
+    assert.equal(response.status(), 401);
+    assert.match(await page.locator('h1').innerText(), /needs its access token/);
+    assert.match(await page.locator('body').innerText(), /\?token=/);
+    await page.goto(url);
+    await waitForQuery(page);
+    assert.equal(await page.locator('#edit-title').innerText(), 'Mark what looks right in the best policy');
+    assert.match(await page.locator('#value-header').innerText(), /fixed in preference mode/);
+    assert.equal(await page.locator('#evaluate').innerText(), 'Send my marks');
+    assert.ok(await page.locator('#p0-slider').isDisabled(), 'values stay the best policy\'s');
+    assert.ok(!(await page.locator('#p0-preferred').isDisabled()), 'the marks can be set');
+    assert.ok(await page.locator('#prefer-dragged').isHidden() || await page.locator('#prefer-dragged').isDisabled());
+    await page.locator('#p2-preferred').check();
+    await page.click('#evaluate');
+    await page.locator('#result').waitFor({ state: 'visible', timeout: 30000 });
+    assert.deepEqual(await accessibility(page), [], 'accessibility in preference mode');
+    await page.screenshot({ path: join(artifacts, 'preference-result.png'), fullPage: true });
+    assert.deepEqual(problems, []);
+  } finally {
+    await stop(child);
+  }
+});

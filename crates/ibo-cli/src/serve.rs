@@ -94,7 +94,7 @@ fn flag(setting: ibo_web::Setting) -> Option<&'static str> {
     Some(match setting {
         Setting::Env => "--env",
         Setting::Mode => "--mode",
-        Setting::Metric => "--metric",
+        Setting::Metric => "--metric and its --every, --epsilon, --window, --threshold",
         Setting::Episodes => "--episodes",
         Setting::InitialPoints => "--init",
         Setting::Candidates => "--candidates",

@@ -95,6 +95,30 @@ pub fn router(app: Arc<App>, body_limit: usize) -> Router {
         .with_state(app)
 }
 
+/// Whether a request is a browser's navigation (it accepts HTML), which gets a page to read
+/// rather than JSON.
+fn wants_html(headers: &HeaderMap) -> bool {
+    headers
+        .get(header::ACCEPT)
+        .and_then(|v| v.to_str().ok())
+        .is_some_and(|accept| accept.contains("text/html"))
+}
+
+/// The page a browser shows when it opens the server without its token.
+fn token_page() -> Response {
+    const PAGE: &str = "<!doctype html><html lang=\"en\"><head><meta charset=\"utf-8\">\
+        <meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\
+        <title>ibo · access token needed</title><link rel=\"icon\" href=\"data:,\"></head>\
+        <body style=\"font-family: system-ui, sans-serif; max-width: 40em; margin: 3em auto; \
+        padding: 0 1em; line-height: 1.5\"><h1>This ibo server needs its access token</h1>\
+        <p>Open the URL that <code>ibo serve</code> printed when it started: it ends in \
+        <code>?token=...</code>. Scripts send the header \
+        <code>Authorization: Bearer TOKEN</code> instead.</p></body></html>";
+    let headers =
+        [(header::CONTENT_TYPE, "text/html; charset=utf-8"), (header::CACHE_CONTROL, "no-cache")];
+    (StatusCode::UNAUTHORIZED, headers, PAGE).into_response()
+}
+
 fn asset(content_type: &'static str, body: &'static str) -> Response {
     let headers = [
         (header::CONTENT_TYPE, content_type),
@@ -156,6 +180,9 @@ async fn guard(State(app): State<Arc<App>>, request: Request, next: Next) -> Res
         .find_map(|c| c.trim().strip_prefix(&format!("{cookie_name}=")).map(str::to_string));
     let supplied = [&from_header, &from_query, &from_cookie];
     if !supplied.iter().any(|s| s.as_deref().is_some_and(|s| same_secret(s, token))) {
+        if wants_html(headers) {
+            return token_page();
+        }
         return error(
             StatusCode::UNAUTHORIZED,
             "this server needs its access token: open the URL that `ibo serve` printed (it \

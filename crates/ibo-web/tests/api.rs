@@ -164,6 +164,15 @@ fn a_token_is_required_on_every_request() {
     let post =
         request(address, "POST", "/api/answer", &[("Content-Type", "application/json")], b"{}");
     assert_eq!(post.status, 401);
+    // A browser that opens the page without the token gets a page that says what to do, not
+    // JSON; scripts still get JSON.
+    let navigation = request(address, "GET", "/", &[("Accept", "text/html,*/*;q=0.8")], b"");
+    assert_eq!(navigation.status, 401);
+    assert_eq!(navigation.header("content-type"), Some("text/html; charset=utf-8"));
+    assert!(navigation.body.contains("<h1>This ibo server needs its access token</h1>"));
+    assert!(navigation.body.contains("?token="), "{}", navigation.body);
+    let script = request(address, "GET", "/api/state", &[("Accept", "application/json")], b"");
+    assert!(script.body.starts_with("{\"error\""), "{}", script.body);
     server.shutdown();
 }
 
