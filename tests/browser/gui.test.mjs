@@ -382,6 +382,7 @@ test('every viewport: nothing overflows, every control is reachable, no serious 
       await page.waitForFunction(() => window.ibo.status.phase === 'finished', null, { timeout: 60000 });
       assert.match(await page.locator('#instructions').innerText(), /finished.*CSV.*JSON/s);
       assert.ok(await page.locator('#p0-slider').isDisabled(), 'finished: the sliders are disabled');
+      assert.match(await page.locator('#result').innerText(), /The session is finished\./, 'the last answer\'s box does not promise another query');
       assert.deepEqual(await layoutProblems(page), [], `${tag}: layout when finished`);
       assert.deepEqual(await accessibility(page), [], `${tag}: accessibility when finished`);
       await page.screenshot({ path: join(artifacts, `viewport-${tag}-3-finished.png`), fullPage: true });

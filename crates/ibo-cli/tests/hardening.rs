@@ -103,6 +103,12 @@ fn settings_are_named_by_their_flags() {
     assert!(!out.status.success());
     let message = stderr(&out);
     assert!(message.contains("seed 0, not 3") && message.contains("[--seed]"), "{message}");
+    // The metric is written as a person writes it (no Rust debug text), and the flags that set
+    // it are named, --every among them.
+    let out = ibo(&["serve", "--port", "0", "--session", path.to_str().unwrap(), "--every", "5"]);
+    let message = stderr(&out);
+    assert!(message.contains("metric regular every 25, not regular every 5"), "{message}");
+    assert!(message.contains("--every") && !message.contains("Regular {"), "{message}");
     let out = ibo(&[
         "serve",
         "--port",
