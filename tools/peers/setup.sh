@@ -10,4 +10,6 @@ if [[ ! -x "$venv/bin/python" ]]; then
 fi
 "$venv/bin/pip" install --quiet --upgrade pip
 "$venv/bin/pip" install --quiet -r "$here/requirements.txt"
+# This project's package, built from the clone (maturin, release).
+PATH="$venv/bin:$PATH" "$venv/bin/pip" install --quiet --force-reinstall --no-deps "$here/../../python"
 echo "peer venv ready: $venv"
