@@ -10,7 +10,8 @@ their Python face.
     >>> opt.tell(x, float((x ** 2).sum()))
 
 Modules: ``ibo.tasks`` (CartPole, Reacher, Panda), ``ibo.gym`` (the environments as Gymnasium
-environments), ``ibo.client`` (a running ``ibo serve``), ``ibo.optuna`` (an Optuna sampler).
+environments; needs gymnasium), ``ibo.client`` (a running ``ibo serve``), ``ibo.optuna`` (an
+Optuna sampler; needs optuna). All are reachable as attributes after ``import ibo``.
 """
 
 from ._ibo import (
@@ -31,7 +32,18 @@ from ._ibo import (
     TestFunction,
     __version__,
 )
+from . import tasks
 from .client import Client, ClientError
+
+
+def __getattr__(name):
+    # ibo.gym and ibo.optuna need gymnasium and optuna: imported when first used.
+    if name in ("gym", "optuna"):
+        import importlib
+
+        return importlib.import_module(f"{__name__}.{name}")
+    raise AttributeError(f"module 'ibo' has no attribute '{name}'")
+
 
 Feedback = (Shaping, Preference, Mixture, Skip)
 """The feedback classes, for ``isinstance(answer, ibo.Feedback)``."""
@@ -56,4 +68,5 @@ __all__ = [
     "Task",
     "TestFunction",
     "__version__",
+    "tasks",
 ]

@@ -3,9 +3,8 @@ export the log. A decision maker in a notebook, or a teleoperation script.
 
     >>> import ibo
     >>> client = ibo.Client("http://127.0.0.1:8080/")
-    >>> query = client.wait_for_query()          # blocks until the server asks
-    >>> x = query["x_best"]
-    >>> client.answer(ibo.Shaping(x), episode=query["episode"])
+    >>> query = client.wait_for_query()          # an ibo.Query; blocks until the server asks
+    >>> client.answer(ibo.Shaping(query.x_best * 0.9), episode=query)
 
 Only the standard library is used (``urllib``). Every HTTP error raises ``ClientError`` with
 the server's own message and the status code (409: the query is closed or was answered
@@ -19,7 +18,9 @@ import urllib.parse
 import urllib.request
 from typing import Any, Dict, Iterator, List, Optional, Tuple, Union
 
-from ._ibo import IboError, Mixture, Preference, Shaping, Skip
+import math
+
+from ._ibo import IboError, Mixture, Preference, Query, Shaping, Skip
 
 __all__ = ["Client", "ClientError"]
 
@@ -33,18 +34,30 @@ class ClientError(IboError):
         self.message = message
 
 
+def _plain(value: Any) -> Any:
+    """Numbers and lists a JSON body can carry (numpy arrays and scalars become lists and
+    floats); NaN and infinities are refused with what to do."""
+    if hasattr(value, "tolist"):
+        value = value.tolist()
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ValueError(f"{value} is not a finite number; every value of an answer must be finite")
+    return value
+
+
 def feedback_json(feedback: Any) -> Dict[str, Any]:
-    """The web API's form of a feedback object (a dict passes through)."""
+    """The web API's form of a feedback object (a dict passes through, its arrays as lists)."""
     if isinstance(feedback, dict):
-        return feedback
+        return {k: _plain(v) for k, v in feedback.items()}
     if isinstance(feedback, Shaping):
-        return {"kind": "shaping", "x_user": [float(v) for v in feedback.x_user]}
+        return {"kind": "shaping", "x_user": _plain([float(v) for v in feedback.x_user])}
     if isinstance(feedback, Preference):
         return {"kind": "preference", "preferred": list(feedback.preferred)}
     if isinstance(feedback, Mixture):
         return {
             "kind": "mixture",
-            "x_user": [float(v) for v in feedback.x_user],
+            "x_user": _plain([float(v) for v in feedback.x_user]),
             "preferred": list(feedback.preferred),
         }
     if isinstance(feedback, Skip):
@@ -132,10 +145,22 @@ class Client:
         """One episode's rollout, step by step."""
         return self._json("GET", f"/api/episodes/{int(episode)}/rollout")
 
-    def query(self) -> Optional[Dict[str, Any]]:
-        """The open query (episode, x_best, best_return, allowed), or ``None``."""
+    def _query(self, query: Dict[str, Any]) -> Query:
+        """The server's query as an ``ibo.Query``, the type ``InteractiveSession.next_step()``
+        returns, so that one decision maker (a ``SimulatedDecisionMaker`` or a function) serves
+        both."""
+        if not hasattr(self, "_parameters"):
+            self._parameters = self.session()["parameters"]
+        bounds = [(p["lower"], p["upper"]) for p in self._parameters]
+        names = [p["name"] for p in self._parameters]
+        return Query(query["episode"], query["x_best"], query["best_return"], bounds,
+                     allowed=query["allowed"], names=names)
+
+    def query(self) -> Optional[Query]:
+        """The open query as an ``ibo.Query`` (episode, x_best, best_return, allowed, bounds,
+        names), or ``None``."""
         status = self.status()
-        return status.get("query") if status.get("phase") == "waiting" else None
+        return self._query(status["query"]) if status.get("phase") == "waiting" else None
 
     def events(self, timeout: Optional[float] = None) -> Iterator[Tuple[str, Any]]:
         """The server's events as ``(name, data)``: first ``state``, then ``status`` and
@@ -158,8 +183,8 @@ class Client:
                 elif line.startswith("data:"):
                     data.append(line[5:].lstrip())
 
-    def wait_for_query(self, timeout: Optional[float] = None) -> Optional[Dict[str, Any]]:
-        """Blocks until the server asks the DM, and returns the query; ``None`` once the
+    def wait_for_query(self, timeout: Optional[float] = None) -> Optional[Query]:
+        """Blocks until the server asks the DM, and returns the query (an ``ibo.Query``); ``None`` once the
         session is finished. A failed session raises ``IboError`` with its message;
         ``timeout`` (seconds without any event) raises ``TimeoutError``."""
         try:
@@ -171,7 +196,7 @@ class Client:
                     continue
                 phase = status.get("phase")
                 if phase == "waiting" and status.get("query"):
-                    return status["query"]
+                    return self._query(status["query"])
                 if phase == "finished":
                     return None
                 if phase == "failed":
@@ -183,15 +208,18 @@ class Client:
     # -- writing ------------------------------------------------------------------------
 
     def answer(self, feedback: Union[Shaping, Preference, Mixture, Skip, Dict[str, Any]],
-               episode: Optional[int] = None) -> Dict[str, Any]:
-        """Answers the open query (of ``episode``; default: the one open now). Returns the
-        outcome: the evaluated episode's row, or ``skipped``. The server commits the answer
-        before it replies."""
+               episode: Union[int, Query, None] = None) -> Dict[str, Any]:
+        """Answers the query of ``episode`` (its number, or the ``ibo.Query``; default: the
+        one open now, whichever it is). Returns the outcome: the evaluated episode's row, or
+        ``skipped``. The server commits the answer before it replies; an answer to a query that
+        is no longer open raises ``ClientError`` with status 409 and changes nothing."""
         if episode is None:
             open_query = self.query()
             if open_query is None:
                 raise ClientError(409, "no query is open; wait_for_query() first")
-            episode = open_query["episode"]
+            episode = open_query.episode
+        elif isinstance(episode, Query):
+            episode = episode.episode
         body = {"episode": int(episode), "feedback": feedback_json(feedback)}
         return self._json("POST", "/api/answer", body)
 

@@ -2,13 +2,14 @@
 simulators the optimizer uses.
 
     >>> import ibo.gym
-    >>> env = ibo.gym.make("reacher")
+    >>> env = ibo.gym.make("reacher")           # or gymnasium.make("ibo/Reacher-v0")
     >>> observation, info = env.reset(seed=0)
     >>> observation, reward, terminated, truncated, info = env.step(env.action_space.sample())
 
 Needs ``gymnasium`` (``pip install gymnasium``). Observations are float64 vectors (unbounded
 boxes); actions are a ``Discrete(n)`` for a discrete environment (CartPole) and a float64
-``Box`` between the environment's limits otherwise. An episode ends with ``terminated`` when
+``Box`` between the environment's limits otherwise (values outside it are clipped, as the
+simulator's action spec says; an invalid discrete action raises). An episode ends with ``terminated`` when
 the simulator ends it (goal, failure) and with ``truncated`` at its time limit.
 """
 
@@ -74,9 +75,14 @@ class IboEnv(gymnasium.Env):
         if self._needs_reset:
             raise RuntimeError("call reset() before step(), and again after an episode ends")
         if self._env.discrete is not None:
+            if not self.action_space.contains(action):
+                raise ValueError(f"action {action!r} is not one of {self.action_space}")
             values = [float(action)]
         else:
+            # Values outside the box are clipped by the simulator, as its spec says.
             values = np.asarray(action, dtype=np.float64).reshape(-1)
+            if values.shape != self.action_space.shape:
+                raise ValueError(f"action has shape {np.shape(action)}; the action space is {self.action_space}")
         observation, reward, terminated, truncated = self._env.step(values)
         if terminated or truncated:
             self._needs_reset = True
@@ -86,3 +92,10 @@ class IboEnv(gymnasium.Env):
 def make(task: str = "cartpole") -> IboEnv:
     """The Gymnasium environment of the shipped task ``task``."""
     return IboEnv(task)
+
+
+# gymnasium.make("ibo/Reacher-v0") once ibo.gym is imported.
+IDS = {"cartpole": "ibo/CartPole-v0", "reacher": "ibo/Reacher-v0", "panda": "ibo/Panda-v0"}
+for _task, _id in IDS.items():
+    if _id not in gymnasium.registry:
+        gymnasium.register(id=_id, entry_point="ibo.gym:IboEnv", kwargs={"task": _task})

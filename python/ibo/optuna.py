@@ -81,6 +81,8 @@ class IboSampler(BaseSampler):
                     f"IboSampler sets '{reserved}' itself (from the study and seed/"
                     "n_startup_trials); leave it out"
                 )
+        # Bad options fail here, not at the first trial that uses them.
+        Optimizer([(0.0, 1.0)], **self._options)
         self._independent = RandomSampler(seed=self._seed)
         self._space = IntersectionSearchSpace()
         self._warned: set = set()

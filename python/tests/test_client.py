@@ -51,23 +51,23 @@ def test_a_notebook_dm_answers_every_query_of_a_live_session(server, tmp_path):
     assert session["mode"] == "mixture" and session["episodes"] == 14
     dim = len(session["parameters"])
     query = client.wait_for_query(timeout=120)
-    assert query is not None and query["episode"] == 5
-    assert len(query["x_best"]) == dim and "mixture" in query["allowed"]
-    assert client.query()["episode"] == 5
+    assert query is not None and query.episode == 5
+    assert len(query.x_best) == dim and "mixture" in query.allowed
+    assert client.query().episode == 5
     # An answer that does not fit is refused (422) and the query stays open.
     with pytest.raises(ibo.ClientError) as refused:
         client.answer(ibo.Shaping([0.0] * (dim + 1)), episode=5)
     assert refused.value.status == 422
-    assert client.query()["episode"] == 5
+    assert client.query().episode == 5
     preferred = [i < 2 for i in range(dim)]
-    outcome = client.answer(ibo.Mixture(query["x_best"], preferred), episode=5)
+    outcome = client.answer(ibo.Mixture(query.x_best, preferred), episode=5)
     assert outcome["row"]["source"] == "dm" and outcome["row"]["episode"] == 5
     # The same query answered again (a second tab, a retry): 409, nothing applied twice.
     with pytest.raises(ibo.ClientError) as stale:
         client.answer(ibo.Skip(), episode=5)
     assert stale.value.status == 409
     query = client.wait_for_query(timeout=120)
-    assert query["episode"] == 10
+    assert query.episode == 10
     outcome = client.answer(ibo.Skip())  # the open query's episode by default
     assert outcome["skipped"] is True
     assert client.wait_for_query(timeout=120) is None  # finished
@@ -112,3 +112,17 @@ def test_an_unreachable_server_is_a_clear_error():
         ibo.Client("http://127.0.0.1:9/").state()
     with pytest.raises(ValueError, match="not an http URL"):
         ibo.Client("localhost:8080")
+
+
+def test_the_client_s_queries_are_ibo_queries(server):
+    """One decision maker serves a session and a server: the client's query is an ibo.Query,
+    which a SimulatedDecisionMaker answers."""
+    client = ibo.Client(server.url)
+    query = client.wait_for_query(timeout=120)
+    assert isinstance(query, ibo.Query) and query.episode == 5
+    assert query.bounds == [(p["lower"], p["upper"]) for p in client.session()["parameters"]]
+    dm = ibo.SimulatedDecisionMaker(ibo.Task("cartpole").x_ref, ibo.Task("cartpole"))
+    outcome = client.answer(dm(query), episode=query)
+    assert outcome["row"]["source"] == "dm"
+    with pytest.raises(ValueError, match="not a finite number"):
+        client.answer({"kind": "shaping", "x_user": [float("nan")] * len(query.bounds)}, episode=10)

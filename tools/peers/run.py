@@ -247,9 +247,9 @@ def main():
         check_ibo_is_current()
     jobs = [(t, k, s, args.budget) for t in args.tools.split(",") for k in keys for s in range(args.seeds)
             if not cached(t, k, s, args.budget, commit)]
-    # The cheap tools first, so that a partial run already compares ibo with them.
+    # Seed by seed, every tool: a partial run already compares all tools on the first seeds.
     order = {"ibo": 0, "bayes_opt": 1, "optuna": 2, "botorch": 3}
-    jobs.sort(key=lambda j: (order[j[0]], j[2], suite.by_key(j[1]).dim))
+    jobs.sort(key=lambda j: (j[2], order[j[0]], suite.by_key(j[1]).dim))
     print(f"{len(jobs)} runs to do ({args.jobs} at a time)", flush=True)
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         futures = {pool.submit(run_one, job): job for job in jobs}

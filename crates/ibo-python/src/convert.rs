@@ -60,11 +60,29 @@ pub fn point(object: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<f64>> {
 /// A search space from `bounds`, a sequence of `(lower, upper)` pairs, and optional names
 /// (default `x0, x1, ...`).
 pub fn space(bounds: &Bound<'_, PyAny>, names: Option<Vec<String>>) -> PyResult<Space> {
-    let pairs: Vec<(f64, f64)> = bounds.extract().map_err(|_| {
+    let numpy = bounds.py().import("numpy")?;
+    let bounds = if bounds.is_instance(&numpy.getattr("ndarray")?)? {
+        bounds.call_method0("tolist")?
+    } else {
+        bounds.clone()
+    };
+    let wrong = || {
         pyo3::exceptions::PyTypeError::new_err(
             "bounds must be a sequence of (lower, upper) pairs of numbers, e.g. [(0, 1), (-5, 5)]",
         )
-    })?;
+    };
+    if bounds.is_instance_of::<pyo3::types::PyString>() {
+        return Err(wrong());
+    }
+    // Pairs as tuples, lists or rows of an array.
+    let rows: Vec<Vec<f64>> = bounds.extract().map_err(|_| wrong())?;
+    let pairs: Vec<(f64, f64)> = rows
+        .into_iter()
+        .map(|row| match row[..] {
+            [lower, upper] => Ok((lower, upper)),
+            _ => Err(wrong()),
+        })
+        .collect::<PyResult<_>>()?;
     let names = match names {
         Some(names) if names.len() != pairs.len() => {
             return Err(PyValueError::new_err(format!(
@@ -82,6 +100,43 @@ pub fn space(bounds: &Bound<'_, PyAny>, names: Option<Vec<String>>) -> PyResult<
         .map(|(&(lower, upper), name)| Parameter::new(name, lower, upper))
         .collect();
     Space::new(parameters).map_err(crate::errors::core)
+}
+
+/// A space from `bounds` as `space` reads it, or from an object with `.bounds` and `.names`
+/// (an `ibo.Task`), whose names are used unless `names` is given.
+pub fn space_of(bounds: &Bound<'_, PyAny>, names: Option<Vec<String>>) -> PyResult<Space> {
+    if bounds.hasattr("bounds")? && !bounds.is_instance_of::<PyList>() {
+        let names = match names {
+            Some(names) => Some(names),
+            None if bounds.hasattr("names")? => Some(bounds.getattr("names")?.extract()?),
+            None => None,
+        };
+        return space(&bounds.getattr("bounds")?, names);
+    }
+    space(bounds, names)
+}
+
+/// Flags from a sequence of bools, or of 0/1 (`[1, 0, 1]` as people write masks).
+pub fn flags(object: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<bool>> {
+    let items: Vec<Bound<'_, PyAny>> = object.extract().map_err(|_| {
+        pyo3::exceptions::PyTypeError::new_err(format!("{what} must be a sequence of True/False"))
+    })?;
+    items
+        .iter()
+        .map(|item| {
+            if let Ok(flag) = item.extract::<bool>() {
+                return Ok(flag);
+            }
+            match item.extract::<i64>() {
+                Ok(0) => Ok(false),
+                Ok(1) => Ok(true),
+                _ => Err(pyo3::exceptions::PyTypeError::new_err(format!(
+                    "{what} must hold True/False (or 1/0), not {}",
+                    item.repr().map(|r| r.to_string()).unwrap_or_default()
+                ))),
+            }
+        })
+        .collect()
 }
 
 /// `[(lower, upper), ...]` of a space.

@@ -27,7 +27,21 @@ pub fn message(error: &(dyn std::error::Error + 'static)) -> String {
         }
         source = cause.source();
     }
-    text
+    python_names(text)
+}
+
+/// The library's messages name its Rust API where a Python user knows other names; these are
+/// replaced (the list covers every message that names a Rust item and can reach Python).
+fn python_names(text: String) -> String {
+    const NAMES: [(&str, &str); 6] = [
+        ("next_step() returned Step::Query", "next_step() returned an ibo.Query"),
+        ("one value per entry of parameter_bounds()", "one value per parameter (see Task.bounds)"),
+        ("see action_spec()", "see Environment.action_names"),
+        ("invalid setting 'predict': ", ""),
+        ("invalid setting 'lambda'", "invalid setting 'ucb_lambda'"),
+        ("invalid setting 'x': ", ""),
+    ];
+    NAMES.iter().fold(text, |text, (rust, python)| text.replace(rust, python))
 }
 
 /// `ValueError` with the error's message.

@@ -3,7 +3,7 @@
 
 use crate::convert::{self, array1, point};
 use crate::errors;
-use ibo_interactive::{Feedback, MetricConfig, Query, SimulatedDecisionMaker};
+use ibo_interactive::{Feedback, FeedbackKind, MetricConfig, Query, SimulatedDecisionMaker};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -20,6 +20,14 @@ impl PyShaping {
     #[new]
     fn new(x_user: &Bound<'_, PyAny>) -> PyResult<Self> {
         Ok(Self { x_user: point(x_user, "x_user")? })
+    }
+
+    fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
+        same(Feedback::Shaping { x_user: self.x_user.clone() }, other)
+    }
+
+    fn __reduce__<'py>(&self, py: Python<'py>) -> (Bound<'py, pyo3::types::PyType>, (Vec<f64>,)) {
+        (py.get_type::<Self>(), (self.x_user.clone(),))
     }
 
     /// The DM's point, a numpy array of shape `(d,)`.
@@ -49,8 +57,16 @@ pub struct PyPreference {
 #[pymethods]
 impl PyPreference {
     #[new]
-    fn new(preferred: Vec<bool>) -> Self {
-        Self { preferred }
+    fn new(preferred: &Bound<'_, PyAny>) -> PyResult<Self> {
+        Ok(Self { preferred: convert::flags(preferred, "preferred")? })
+    }
+
+    fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
+        same(Feedback::Preference { preferred: self.preferred.clone() }, other)
+    }
+
+    fn __reduce__<'py>(&self, py: Python<'py>) -> (Bound<'py, pyo3::types::PyType>, (Vec<bool>,)) {
+        (py.get_type::<Self>(), (self.preferred.clone(),))
     }
 
     /// One flag per parameter.
@@ -80,8 +96,32 @@ pub struct PyMixture {
 #[pymethods]
 impl PyMixture {
     #[new]
-    fn new(x_user: &Bound<'_, PyAny>, preferred: Vec<bool>) -> PyResult<Self> {
-        Ok(Self { x_user: point(x_user, "x_user")?, preferred })
+    fn new(x_user: &Bound<'_, PyAny>, preferred: &Bound<'_, PyAny>) -> PyResult<Self> {
+        let x_user = point(x_user, "x_user")?;
+        let preferred = convert::flags(preferred, "preferred")?;
+        if x_user.len() != preferred.len() {
+            return Err(PyValueError::new_err(format!(
+                "x_user has {} values but preferred {} flags; give one of each per parameter",
+                x_user.len(),
+                preferred.len()
+            )));
+        }
+        Ok(Self { x_user, preferred })
+    }
+
+    fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
+        same(
+            Feedback::Mixture { x_user: self.x_user.clone(), preferred: self.preferred.clone() },
+            other,
+        )
+    }
+
+    #[allow(clippy::type_complexity)]
+    fn __reduce__<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> (Bound<'py, pyo3::types::PyType>, (Vec<f64>, Vec<bool>)) {
+        (py.get_type::<Self>(), (self.x_user.clone(), self.preferred.clone()))
     }
 
     /// The DM's point, a numpy array of shape `(d,)`.
@@ -124,6 +164,14 @@ impl PySkip {
         Self
     }
 
+    fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
+        same(Feedback::Skip, other)
+    }
+
+    fn __reduce__<'py>(&self, py: Python<'py>) -> (Bound<'py, pyo3::types::PyType>, ()) {
+        (py.get_type::<Self>(), ())
+    }
+
     /// `"skip"`.
     #[getter]
     fn kind(&self) -> &'static str {
@@ -133,6 +181,11 @@ impl PySkip {
     fn __repr__(&self) -> &'static str {
         "Skip()"
     }
+}
+
+/// Whether `other` is the same feedback (any of the classes, or a dict of the web API's form).
+fn same(feedback: Feedback, other: &Bound<'_, PyAny>) -> bool {
+    to_feedback(other).is_ok_and(|o| o == feedback)
 }
 
 /// Feedback from one of the four classes, or from a dict in the web API's form
@@ -195,6 +248,46 @@ pub struct PyQuery {
 
 #[pymethods]
 impl PyQuery {
+    /// A query as the web server or another front end shows it: `episode` (0-based), `x_best`
+    /// inside `bounds` (pairs, or anything with `.bounds` such as a Task), its `best_return`,
+    /// and the kinds of feedback accepted (`allowed`, default all three).
+    #[new]
+    #[pyo3(signature = (episode, x_best, best_return, bounds, allowed=None, names=None))]
+    fn new(
+        episode: usize,
+        x_best: &Bound<'_, PyAny>,
+        best_return: f64,
+        bounds: &Bound<'_, PyAny>,
+        allowed: Option<Vec<String>>,
+        names: Option<Vec<String>>,
+    ) -> PyResult<Self> {
+        let space = convert::space_of(bounds, names)?;
+        let allowed = match allowed {
+            None => vec![FeedbackKind::Mixture, FeedbackKind::Shaping, FeedbackKind::Preference],
+            Some(names) => names
+                .iter()
+                .map(|n| {
+                    serde_json::from_value::<FeedbackKind>(serde_json::Value::String(n.clone()))
+                        .map_err(|_| {
+                            PyValueError::new_err(format!(
+                                "unknown feedback kind '{n}'; choose from mixture, shaping, \
+                                 preference"
+                            ))
+                        })
+                })
+                .collect::<PyResult<_>>()?,
+        };
+        let inner =
+            Query::with_allowed(episode, point(x_best, "x_best")?, best_return, space, allowed)
+                .map_err(errors::session)?;
+        Ok(Self { inner })
+    }
+
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
+        let function = py.import("ibo._ibo")?.getattr("_query_from_json")?;
+        Ok((function, (serde_json::to_string(&self.inner).expect("a query serializes"),)))
+    }
+
     /// 0-based episode index.
     #[getter]
     fn episode(&self) -> usize {
@@ -241,7 +334,15 @@ impl PyQuery {
     }
 }
 
-/// When the decision maker is asked. Build with `Metric.regular(every)`,
+/// Unpickles a `Query`.
+#[pyfunction]
+pub fn _query_from_json(text: &str) -> PyResult<PyQuery> {
+    let inner: Query = serde_json::from_str(text).map_err(|e| errors::state("Query", e))?;
+    Ok(PyQuery { inner })
+}
+
+/// When the decision maker is asked, once the initial design is complete (never during it).
+/// Build with `Metric.regular(every)`,
 /// `Metric.random(epsilon)` or `Metric.improvement(window, threshold)`.
 #[pyclass(module = "ibo._ibo", name = "Metric", frozen)]
 #[derive(Clone)]
@@ -336,9 +437,7 @@ impl PySimulatedDecisionMaker {
         seed: u64,
     ) -> PyResult<Self> {
         let x_ref = point(x_ref, "x_ref")?;
-        let bounds =
-            if bounds.hasattr("bounds")? { bounds.getattr("bounds")? } else { bounds.clone() };
-        let space = convert::space(&bounds, None)?;
+        let space = convert::space_of(bounds, None)?;
         let inner = SimulatedDecisionMaker::builder(x_ref)
             .dims(dims)
             .step(step)

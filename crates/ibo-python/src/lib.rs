@@ -25,6 +25,8 @@ fn ibo_native(module: &Bound<'_, PyModule>) -> PyResult<()> {
     module.add_function(wrap_pyfunction!(optimizer::_optimizer_from_state, module)?)?;
     module.add_class::<session::PyInteractiveSession>()?;
     module.add_function(wrap_pyfunction!(session::_session_from_state, module)?)?;
+    module.add_function(wrap_pyfunction!(session::_episode_from_json, module)?)?;
+    module.add_function(wrap_pyfunction!(feedback::_query_from_json, module)?)?;
     module.add_class::<session::PyEvaluate>()?;
     module.add_class::<session::PyEpisode>()?;
     module.add_class::<feedback::PyQuery>()?;

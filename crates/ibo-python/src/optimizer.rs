@@ -6,6 +6,11 @@ use ibo_core::{Acquisition, Direction, Kernel, Optimizer, OptimizerConfig, Space
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+/// `"maximize"`/`"max"` or `"minimize"`/`"min"`, in any case.
+pub fn direction(text: &str) -> PyResult<Direction> {
+    text.trim().to_ascii_lowercase().parse::<Direction>().map_err(errors::core)
+}
+
 /// The optimizer settings that `Optimizer` and `InteractiveSession` share, read from keyword
 /// arguments with the library's defaults.
 #[allow(clippy::too_many_arguments)]
@@ -25,7 +30,7 @@ pub fn config(
     seed: u64,
 ) -> PyResult<OptimizerConfig> {
     let mut config = OptimizerConfig::new(space);
-    config.direction = direction.parse::<Direction>().map_err(errors::core)?;
+    config.direction = crate::optimizer::direction(direction)?;
     config.kernel = kernel.parse::<Kernel>().map_err(errors::core)?;
     config.acquisition =
         Acquisition::from_name(acquisition, kappa, ucb_lambda).map_err(errors::core)?;

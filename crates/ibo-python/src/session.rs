@@ -7,7 +7,7 @@ use crate::feedback::{from_feedback, to_feedback, to_metric, PyQuery, PySimulate
 use crate::optimizer::PyOptimizer;
 use crate::tasks::PyTask;
 use ibo_core::objective::{EvalContext, Objective, ObjectiveError};
-use ibo_core::{Direction, OptimizerConfig};
+use ibo_core::OptimizerConfig;
 use ibo_interactive::run::{Flow, Observer, ObserverError};
 use ibo_interactive::{
     DecisionMaker, Episode, InteractiveOptimizer, Mode, ProposalConfig, Query, Reply, RunError,
@@ -25,6 +25,19 @@ pub struct PyEvaluate {
 
 #[pymethods]
 impl PyEvaluate {
+    #[new]
+    fn new(x: &Bound<'_, PyAny>, source: &str) -> PyResult<Self> {
+        let source = source.parse::<ibo_interactive::Source>().map_err(errors::session)?;
+        Ok(Self { x: convert::point(x, "x")?, source: source.name() })
+    }
+
+    fn __reduce__<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> (Bound<'py, pyo3::types::PyType>, (Vec<f64>, &'static str)) {
+        (py.get_type::<Self>(), (self.x.clone(), self.source))
+    }
+
     /// The point, a numpy array of shape `(d,)`.
     #[getter]
     fn x<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
@@ -50,6 +63,17 @@ pub struct PyEpisode {
 
 #[pymethods]
 impl PyEpisode {
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
+        let function = py.import("ibo._ibo")?.getattr("_episode_from_json")?;
+        Ok((function, (serde_json::to_string(&self.inner).expect("an episode serializes"),)))
+    }
+
+    /// The episode as a dict of plain values (for a DataFrame or JSON).
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let text = serde_json::to_string(&self.inner).expect("an episode serializes");
+        py.import("json")?.call_method1("loads", (text,))
+    }
+
     /// 0-based index.
     #[getter]
     fn episode(&self) -> usize {
@@ -126,10 +150,12 @@ fn step_object(py: Python<'_>, step: Step) -> PyResult<Py<PyAny>> {
 
 /// Interactive Bayesian optimization with Preference Expected Improvement (Algorithm 1).
 ///
-/// Give `bounds` (pairs, as for `Optimizer`, with optional `names`, `direction` and `seed`) for
-/// the library's default optimizer, or a fresh `Optimizer` whose settings to use. `mode` is
+/// Give `bounds` (pairs, as for `Optimizer`, or a Task; with optional `names`, `direction`,
+/// default `"maximize"`, and `seed`) for the library's default optimizer, or a fresh
+/// `Optimizer` whose settings (names, direction and seed included) to use. `mode` is
 /// `"mixture"` (default), `"shaping"`, `"preference"` or `"baseline"` (never asks); `metric`
-/// says when the DM is asked (`Metric.regular(25)` by default); `sigma_pref` is the variance of
+/// says when the DM is asked (`Metric.regular(25)` by default), never during the initial design
+/// (the first `initial_points` episodes, 10 by default); `sigma_pref` is the variance of
 /// a preferred dimension in unit-cube units (eq. 9).
 ///
 /// Step by step: `next_step()` returns `Evaluate` (evaluate `.x`, then `tell(y)`) or `Query`
@@ -144,15 +170,15 @@ pub struct PyInteractiveSession {
 impl PyInteractiveSession {
     #[new]
     #[pyo3(signature = (
-        bounds, *, names=None, direction="maximize", seed=0, mode="mixture", metric=None,
+        bounds, *, names=None, direction=None, seed=None, mode="mixture", metric=None,
         sigma_pref=None
     ))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         bounds: &Bound<'_, PyAny>,
         names: Option<Vec<String>>,
-        direction: &str,
-        seed: u64,
+        direction: Option<&str>,
+        seed: Option<u64>,
         mode: &str,
         metric: Option<&Bound<'_, PyAny>>,
         sigma_pref: Option<f64>,
@@ -160,6 +186,12 @@ impl PyInteractiveSession {
         let optimizer = match bounds.cast::<PyOptimizer>() {
             Ok(optimizer) => {
                 let optimizer = optimizer.borrow();
+                if names.is_some() || direction.is_some() || seed.is_some() {
+                    return Err(PyValueError::new_err(
+                        "names, direction and seed come from the Optimizer you passed: give \
+                         them to ibo.Optimizer(...) instead",
+                    ));
+                }
                 if !optimizer.inner.observations().is_empty() {
                     return Err(PyValueError::new_err(
                         "pass a fresh Optimizer (its settings are used, its observations would \
@@ -169,9 +201,9 @@ impl PyInteractiveSession {
                 optimizer.inner.config().clone()
             }
             Err(_) => {
-                let mut config = OptimizerConfig::new(convert::space(bounds, names)?);
-                config.direction = direction.parse::<Direction>().map_err(errors::core)?;
-                config.seed = seed;
+                let mut config = OptimizerConfig::new(convert::space_of(bounds, names)?);
+                config.direction = crate::optimizer::direction(direction.unwrap_or("maximize"))?;
+                config.seed = seed.unwrap_or(0);
                 config
             }
         };
@@ -485,6 +517,13 @@ impl DecisionMaker for RunDecisionMaker {
     }
 }
 
+/// Unpickles an `Episode`.
+#[pyfunction]
+pub fn _episode_from_json(text: &str) -> PyResult<PyEpisode> {
+    let inner: Episode = serde_json::from_str(text).map_err(|e| errors::state("Episode", e))?;
+    Ok(PyEpisode { inner })
+}
+
 /// A run error without a Python cause.
 fn run_error(error: RunError) -> PyErr {
     match error {
@@ -512,9 +551,17 @@ struct CallableObjective {
 impl Objective for CallableObjective {
     fn evaluate(&mut self, x: &[f64], _context: &EvalContext) -> Result<f64, ObjectiveError> {
         Python::attach(|py| {
-            let result = array1(py, x)
-                .and_then(|x| self.function.bind(py).call1((x,)))
-                .and_then(|value| value.extract::<f64>());
+            let result =
+                array1(py, x).and_then(|x| self.function.bind(py).call1((x,))).and_then(|value| {
+                    value.extract::<f64>().map_err(|_| {
+                        pyo3::exceptions::PyTypeError::new_err(format!(
+                            "the objective returned {} of type {}; return a float (the return of \
+                         the episode, or the value to minimize)",
+                            value.repr().map(|r| r.to_string()).unwrap_or_default(),
+                            value.get_type().name().map(|n| n.to_string()).unwrap_or_default()
+                        ))
+                    })
+                });
             result.map_err(|error| {
                 let message = error.to_string();
                 self.error = Some(error);

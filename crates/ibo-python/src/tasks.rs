@@ -37,6 +37,10 @@ impl PyTask {
         self.inner.name().to_string()
     }
 
+    fn __reduce__<'py>(&self, py: Python<'py>) -> (Bound<'py, pyo3::types::PyType>, (String,)) {
+        (py.get_type::<Self>(), (self.inner.name().to_string(),))
+    }
+
     /// One paragraph: the environment, the reward and the representation.
     #[getter]
     fn description(&self) -> String {
