@@ -85,6 +85,11 @@ def main():
                  "evaluations (10 of them the shared initial design), at the point each tool recommends, evaluated without noise.\n")
     lines.append(f"Machine: {platform.machine()}, {os.cpu_count()} cores, one thread per run. Versions: "
                  + ", ".join(f"{k} {v}" for k, v in vers.items()) + ".\n")
+    total = len(suite.SUITE) * seeds
+    counts = {t: sum(len(records.get((t, f.key), {})) for f in suite.SUITE) for t in run.TOOLS}
+    if any(n < total for n in counts.values()):
+        lines.append("**Partial run**: records so far " + ", ".join(f"{t} {n}" for t, n in counts.items())
+                     + f" of {total} each; `run.py` continues from them. No verdict is drawn from a partial run.\n")
     lines.append(f"**Cells judged** (all {seeds} seeds for every tool): {judged} of {len(rows)}. "
                  + (f"ibo's median is no worse than the best peer's in {wins} of {judged} ({100 * wins / judged:.0f} %); "
                     f"the largest ratio ibo / best peer is {worst_ratio:.3g}; mean rank: "
