@@ -125,21 +125,19 @@ impl PyOptimizer {
     /// `None` before the first tell.
     #[getter]
     fn best<'py>(&self, py: Python<'py>) -> PyResult<Option<(Bound<'py, PyAny>, f64)>> {
-        self.inner.best().map(|o| Ok((array1(py, &o.x)?, o.y))).transpose()
+        best(py, &self.inner)
     }
 
     /// The told points, a numpy array of shape `(n, d)`.
     #[getter(X)]
     fn points<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let rows: Vec<Vec<f64>> = self.inner.observations().iter().map(|o| o.x.clone()).collect();
-        array2(py, &rows, self.inner.space().dim())
+        points(py, &self.inner)
     }
 
     /// The told values, a numpy array of shape `(n,)`.
     #[getter]
     fn y<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let values: Vec<f64> = self.inner.observations().iter().map(|o| o.y).collect();
-        array1(py, &values)
+        values(py, &self.inner)
     }
 
     /// Number of told observations.
@@ -261,6 +259,26 @@ impl PyOptimizer {
             self.inner.config().seed
         )
     }
+}
+
+/// The told points of `optimizer`, a numpy array of shape `(n, d)` (also the session's `X`).
+pub fn points<'py>(py: Python<'py>, optimizer: &Optimizer) -> PyResult<Bound<'py, PyAny>> {
+    let rows: Vec<Vec<f64>> = optimizer.observations().iter().map(|o| o.x.clone()).collect();
+    array2(py, &rows, optimizer.space().dim())
+}
+
+/// The told values of `optimizer`, a numpy array of shape `(n,)`.
+pub fn values<'py>(py: Python<'py>, optimizer: &Optimizer) -> PyResult<Bound<'py, PyAny>> {
+    let values: Vec<f64> = optimizer.observations().iter().map(|o| o.y).collect();
+    array1(py, &values)
+}
+
+/// The best observation of `optimizer` as `(x, y)`, or `None`.
+pub fn best<'py>(
+    py: Python<'py>,
+    optimizer: &Optimizer,
+) -> PyResult<Option<(Bound<'py, PyAny>, f64)>> {
+    optimizer.best().map(|o| Ok((array1(py, &o.x)?, o.y))).transpose()
 }
 
 fn from_state(state: &str) -> PyResult<PyOptimizer> {

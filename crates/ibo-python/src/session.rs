@@ -1,7 +1,7 @@
 //! `ibo.InteractiveSession`: Algorithm 1 (PEI) step by step, and the library's one run loop
 //! with a Python callable (or a shipped task) as the objective.
 
-use crate::convert::{self, array1, array2};
+use crate::convert::{self, array1};
 use crate::errors::{self, IboError};
 use crate::feedback::{from_feedback, to_feedback, to_metric, PyQuery, PySimulatedDecisionMaker};
 use crate::optimizer::PyOptimizer;
@@ -396,22 +396,19 @@ impl PyInteractiveSession {
     /// The told points, a numpy array of shape `(n, d)`.
     #[getter(X)]
     fn points<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let rows: Vec<Vec<f64>> =
-            self.inner.optimizer().observations().iter().map(|o| o.x.clone()).collect();
-        array2(py, &rows, self.inner.optimizer().space().dim())
+        crate::optimizer::points(py, self.inner.optimizer())
     }
 
     /// The told values, a numpy array of shape `(n,)`.
     #[getter]
     fn y<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let values: Vec<f64> = self.inner.optimizer().observations().iter().map(|o| o.y).collect();
-        array1(py, &values)
+        crate::optimizer::values(py, self.inner.optimizer())
     }
 
     /// The best observation `(x, y)`, or `None`.
     #[getter]
     fn best<'py>(&self, py: Python<'py>) -> PyResult<Option<(Bound<'py, PyAny>, f64)>> {
-        self.inner.optimizer().best().map(|o| Ok((array1(py, &o.x)?, o.y))).transpose()
+        crate::optimizer::best(py, self.inner.optimizer())
     }
 
     /// `[(lower, upper), ...]`.

@@ -750,11 +750,10 @@ function sourceName(row) {
   return row.source === 'dm' ? 'your edit' : row.source === 'init' ? 'initial design' : 'optimizer';
 }
 function bestBefore(episode) {
-  let best = null;
-  const maximize = true;
+  let best = null; // tasks maximize their return
   for (const r of app.history) {
     if (r.episode >= episode) break;
-    if (!best || (maximize ? r.y > best.y : r.y < best.y)) best = r;
+    if (!best || r.y > best.y) best = r;
   }
   return best;
 }
@@ -784,8 +783,7 @@ function historyRow(row) {
 }
 function renderHistory() {
   const tbody = ui.history.querySelector('tbody');
-  const have = tbody.children.length;
-  if (have > app.history.length) tbody.innerHTML = '';
+  if (tbody.children.length > app.history.length) tbody.innerHTML = '';
   for (let i = tbody.children.length; i < app.history.length; i++) tbody.appendChild(historyRow(app.history[i]));
   markShownRow();
 }
@@ -1039,7 +1037,6 @@ function fmt(v) { return Math.abs(v) >= 100 ? v.toFixed(0) : v.toFixed(2); }
 // ---------- status ----------
 function exportLink(format) { return withToken(`api/export?format=${format}`); }
 function applyStatus(status) {
-  const previous = app.status;
   app.status = status;
   const s = app.session;
   const pill = ui.status;
@@ -1085,7 +1082,6 @@ function applyStatus(status) {
   updateButtons();
   scheduleRedraw();
   if (!app.shown && status.best && status.phase !== 'waiting') showEpisode(status.best.episode, `Best policy so far (episode ${status.best.episode + 1}): return ${fmt(status.best.y)}`);
-  return previous;
 }
 // A burst of episode events (the optimizer runs several episodes after an answer) redraws the
 // curve and the table once per frame, not once per event.
