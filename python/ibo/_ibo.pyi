@@ -29,7 +29,9 @@ class Optimizer:
         local_candidates: int = 256,
         polish_starts: int = 4,
         polish_iterations: int = 20,
-        lengthscale_prior: bool = True,
+        lengthscale_prior: bool = False,
+        lengthscales: str = "ard",
+        lengthscale_spread: float = 0.5,
         seed: int = 0,
     ) -> None: ...
     def ask(self) -> npt.NDArray[np.float64]: ...

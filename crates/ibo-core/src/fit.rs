@@ -10,6 +10,50 @@ use crate::rng::Rng;
 use serde::{Deserialize, Serialize};
 use std::cell::RefCell;
 
+/// How many lengthscales the kernel has.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Lengthscales {
+    /// One lengthscale per dimension (automatic relevance determination). States saved
+    /// before this setting existed were fitted so and load as this.
+    #[default]
+    Ard,
+    /// One lengthscale shared by every dimension (the paper's GP).
+    Isotropic,
+    /// At every full fit both are fitted and the one with the larger Bayesian information
+    /// criterion (maximized objective minus `k/2 ln n` for `k` hyperparameters) is kept; warm
+    /// fits stay with that choice. With few observations in many dimensions the isotropic
+    /// model wins, as ARD has too little data to tell dimensions apart.
+    Auto,
+}
+
+impl Lengthscales {
+    /// Names accepted by `FromStr`.
+    pub const NAMES: &'static str = "ard, isotropic, auto";
+}
+
+impl std::str::FromStr for Lengthscales {
+    type Err = crate::Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "ard" => Ok(Self::Ard),
+            "isotropic" | "iso" => Ok(Self::Isotropic),
+            "auto" => Ok(Self::Auto),
+            _ => Err(invalid("lengthscales", format!("unknown {s:?}; use one of {}", Self::NAMES))),
+        }
+    }
+}
+
+impl std::fmt::Display for Lengthscales {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Self::Ard => "ard",
+            Self::Isotropic => "isotropic",
+            Self::Auto => "auto",
+        })
+    }
+}
+
 /// How hyperparameters are fitted. Bounds are in natural units: lengthscales in unit-cube
 /// coordinates, variances in standardized output units.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -35,9 +79,24 @@ pub struct FitOptions {
     pub noise_variance_bounds: (f64, f64),
     /// Log-normal prior on each lengthscale with location `sqrt2 + ln(d)/2` and scale `sqrt3`
     /// (Hvarfner, Hellsten and Nardi 2024, "Vanilla Bayesian optimization performs great in
-    /// high dimensions"). Off gives plain maximum likelihood.
+    /// high dimensions"). Off (the default) gives plain maximum likelihood: with the signal
+    /// variance fitted freely, the prior's long lengthscales made a near-linear model with a
+    /// large amplitude that sent asks to the corners (issue 11's peer suite).
     pub lengthscale_prior: bool,
+    /// One lengthscale per dimension, one shared, or chosen per full fit.
+    #[serde(default)]
+    pub lengthscales: Lengthscales,
+    /// With ARD lengthscales: the standard deviation of a normal prior on each log lengthscale
+    /// around their mean (partial pooling: 0 is off, small values pull ARD toward one shared
+    /// lengthscale).
+    #[serde(default)]
+    pub lengthscale_spread: f64,
 }
+
+/// The default [`FitOptions::lengthscale_spread`]: ARD lengthscales within a factor of about
+/// `e^0.5 = 1.65` of their geometric mean a priori (one standard deviation). Chosen on the peer
+/// suite (`tools/peers`, issue 11) against 0.25, 0.75, no pooling and one shared lengthscale.
+pub const DEFAULT_LENGTHSCALE_SPREAD: f64 = 0.5;
 
 impl Default for FitOptions {
     fn default() -> Self {
@@ -49,7 +108,9 @@ impl Default for FitOptions {
             lengthscale_bounds: (5e-3, 1e3),
             signal_variance_bounds: (1e-2, 1e2),
             noise_variance_bounds: (1e-6, 1.0),
-            lengthscale_prior: true,
+            lengthscale_prior: false,
+            lengthscales: Lengthscales::Ard,
+            lengthscale_spread: DEFAULT_LENGTHSCALE_SPREAD,
         }
     }
 }
@@ -73,6 +134,12 @@ impl FitOptions {
             return Err(invalid(
                 "max_iterations",
                 "max_iterations and warm_iterations must be at least 1",
+            ));
+        }
+        if !(self.lengthscale_spread.is_finite() && self.lengthscale_spread >= 0.0) {
+            return Err(invalid(
+                "lengthscale_spread",
+                format!("must be a finite number >= 0 (0: off); got {}", self.lengthscale_spread),
             ));
         }
         if !(self.full_fit_growth.is_finite() && self.full_fit_growth >= 1.0) {
@@ -108,19 +175,29 @@ impl FitOptions {
     }
 }
 
-/// Log prior density (up to a constant) and its gradient in log space.
-fn log_prior(options: &FitOptions, theta: &[f64], dim: usize) -> (f64, Vec<f64>) {
+/// Log prior density (up to a constant) and its gradient in log space, for a parameter vector
+/// whose first `count` entries are log lengthscales of a `dim`-dimensional input.
+fn log_prior(options: &FitOptions, theta: &[f64], count: usize, dim: usize) -> (f64, Vec<f64>) {
     let mut grad = vec![0.0; theta.len()];
+    let mut lp = 0.0;
+    if options.lengthscale_spread > 0.0 && count > 1 {
+        let mean = theta[..count].iter().sum::<f64>() / count as f64;
+        let var = options.lengthscale_spread * options.lengthscale_spread;
+        for t in 0..count {
+            let u = theta[t] - mean;
+            lp -= 0.5 * u * u / var;
+            grad[t] = -u / var;
+        }
+    }
     if !options.lengthscale_prior {
-        return (0.0, grad);
+        return (lp, grad);
     }
     let loc = FitOptions::prior_location(dim);
     let var = 3.0;
-    let mut lp = 0.0;
-    for t in 0..dim {
+    for t in 0..count {
         let u = theta[t] - loc;
         lp -= 0.5 * u * u / var;
-        grad[t] = -u / var;
+        grad[t] -= u / var;
     }
     (lp, grad)
 }
@@ -150,7 +227,10 @@ pub enum FitStart<'a> {
 }
 
 /// Maximizes the (penalized) log marginal likelihood of `targets` at `inputs` (`n x dim`,
-/// unit cube) from `start`; random restarts draw from `rng`.
+/// unit cube) from `start`; random restarts draw from `rng`. `options.lengthscales` says
+/// whether the lengthscales are one per dimension, one shared, or chosen (see
+/// [`Lengthscales::Auto`]); a warm start keeps the kind of its hyperparameters (all equal:
+/// isotropic).
 pub fn fit_hyperparameters(
     kernel: Kernel,
     inputs: &[f64],
@@ -160,20 +240,95 @@ pub fn fit_hyperparameters(
     options: &FitOptions,
     rng: &mut Rng,
 ) -> Result<Fit> {
+    let isotropic_start = |h: &Hyperparameters| {
+        h.lengthscales.len() == dim
+            && h.lengthscales.windows(2).all(|w| w[0].to_bits() == w[1].to_bits())
+    };
+    match (options.lengthscales, start) {
+        (Lengthscales::Ard, _) => {
+            fit_kind(kernel, inputs, targets, dim, start, options, rng, false)
+        }
+        (Lengthscales::Isotropic, _) => {
+            fit_kind(kernel, inputs, targets, dim, start, options, rng, true)
+        }
+        (Lengthscales::Auto, _) if dim == 1 => {
+            fit_kind(kernel, inputs, targets, dim, start, options, rng, false)
+        }
+        (Lengthscales::Auto, FitStart::Warm(h)) => {
+            let iso = isotropic_start(h);
+            fit_kind(kernel, inputs, targets, dim, start, options, rng, iso)
+        }
+        (Lengthscales::Auto, FitStart::Full(_)) => {
+            let n = targets.len().max(1) as f64;
+            let bic =
+                |fit: &Fit, parameters: usize| fit.objective - 0.5 * parameters as f64 * n.ln();
+            let iso = fit_kind(kernel, inputs, targets, dim, start, options, rng, true);
+            let ard = fit_kind(kernel, inputs, targets, dim, start, options, rng, false);
+            match (iso, ard) {
+                (Ok(i), Ok(a)) => Ok(if bic(&i, 3) >= bic(&a, dim + 2) { i } else { a }),
+                (Ok(f), Err(_)) | (Err(_), Ok(f)) => Ok(f),
+                (Err(e), Err(_)) => Err(e),
+            }
+        }
+    }
+}
+
+/// [`fit_hyperparameters`] for one kind of lengthscales: `isotropic` optimizes one shared log
+/// lengthscale (its gradient is the sum of the per-dimension ones).
+#[allow(clippy::too_many_arguments)]
+fn fit_kind(
+    kernel: Kernel,
+    inputs: &[f64],
+    targets: &[f64],
+    dim: usize,
+    start: FitStart<'_>,
+    options: &FitOptions,
+    rng: &mut Rng,
+    isotropic: bool,
+) -> Result<Fit> {
     let (warm_start, full) = match start {
         FitStart::Full(h) => (h, true),
         FitStart::Warm(h) => (Some(h), false),
     };
     let n = targets.len().max(1) as f64;
-    let bounds = options.log_bounds(dim);
+    let count = if isotropic { 1 } else { dim };
+    let full_bounds = options.log_bounds(dim);
+    let bounds: Vec<(f64, f64)> = full_bounds[dim - count..].to_vec();
+    // Full log vector `[log l_1..log l_d, log s2, log sn2]` of a reduced one, and back.
+    let expand = |theta: &[f64]| -> Vec<f64> {
+        if isotropic {
+            let mut v = vec![theta[0]; dim];
+            v.extend_from_slice(&theta[1..]);
+            v
+        } else {
+            theta.to_vec()
+        }
+    };
+    let reduce = |full: Vec<f64>| -> Vec<f64> {
+        if isotropic {
+            let mean = full[..dim].iter().sum::<f64>() / dim as f64;
+            let mut v = vec![mean];
+            v.extend_from_slice(&full[dim..]);
+            v
+        } else {
+            full
+        }
+    };
     // The factor at the lowest objective value seen: L-BFGS only accepts decreasing steps, so
     // this is the factor at the point the best start returns.
     let lowest: RefCell<Option<(f64, Vec<f64>, Cholesky)>> = RefCell::new(None);
     let objective = |theta: &[f64]| -> Option<(f64, Vec<f64>)> {
-        let hyper = Hyperparameters::from_log(theta);
-        let (lml, mut grad, cholesky) =
+        let hyper = Hyperparameters::from_log(&expand(theta));
+        let (lml, full_grad, cholesky) =
             marginal_likelihood_terms(kernel, &hyper, inputs, targets, dim).ok()?;
-        let (lp, gp) = log_prior(options, theta, dim);
+        let mut grad = if isotropic {
+            let mut g = vec![full_grad[..dim].iter().sum::<f64>()];
+            g.extend_from_slice(&full_grad[dim..]);
+            g
+        } else {
+            full_grad
+        };
+        let (lp, gp) = log_prior(options, theta, count, dim);
         for (g, p) in grad.iter_mut().zip(&gp) {
             *g = -(*g + p) / n;
         }
@@ -184,17 +339,17 @@ pub fn fit_hyperparameters(
         }
         Some((value, grad))
     };
-    let warm = warm_start.filter(|h| h.lengthscales.len() == dim).map(|h| h.to_log());
+    let warm = warm_start.filter(|h| h.lengthscales.len() == dim).map(|h| reduce(h.to_log()));
     let full = full || warm.is_none();
     let mut starts: Vec<Vec<f64>> = Vec::new();
     if full {
-        starts.push(options.default_start(dim).to_log());
+        starts.push(reduce(options.default_start(dim).to_log()));
     }
     starts.extend(warm);
     let restarts = if full { options.restarts } else { 0 };
     for _ in 0..restarts {
         let loc = FitOptions::prior_location(dim);
-        let mut theta: Vec<f64> = (0..dim).map(|_| loc + 3f64.sqrt() * rng.normal()).collect();
+        let mut theta: Vec<f64> = (0..count).map(|_| loc + 3f64.sqrt() * rng.normal()).collect();
         theta.push(rng.uniform_range(-1.0, 1.0) * std::f64::consts::LN_10);
         theta.push(rng.uniform_range(-6.0, -1.0) * std::f64::consts::LN_10);
         for (t, (lo, hi)) in theta.iter_mut().zip(&bounds) {
@@ -227,7 +382,7 @@ pub fn fit_hyperparameters(
                  matrix was never positive definite); raise the noise floor"
             .into(),
     })?;
-    let hyperparameters = Hyperparameters::from_log(&theta);
+    let hyperparameters = Hyperparameters::from_log(&expand(&theta));
     let cholesky = match lowest.into_inner() {
         Some((_, t, c)) if t == theta => c,
         // Not reached while the minimizer returns its lowest point; refactor to be safe.

@@ -149,6 +149,13 @@ impl GaussianProcess {
         self.update_alpha();
     }
 
+    /// Posterior means of the latent function at the training inputs, `y - sigma_n^2 alpha`
+    /// in `O(n)`: the targets with the noise the model sees in them taken out.
+    pub fn training_means(&self) -> Vec<f64> {
+        let noise = self.hyper.noise_variance;
+        self.targets.iter().zip(&self.alpha).map(|(y, a)| y - noise * a).collect()
+    }
+
     /// The kernel.
     pub fn kernel(&self) -> Kernel {
         self.kernel

@@ -1,8 +1,8 @@
 //! # ibo-core: the Bayesian-optimization core of `ibo`
 //!
 //! A Gaussian-process surrogate (zero mean on standardized outputs, Matern 1/2, 3/2, 5/2 or
-//! squared-exponential kernel with ARD lengthscales, hyperparameters by maximum marginal
-//! likelihood), the acquisition functions EI, log-EI, PI and UCB of Feith and Rueckert's eqs. 5-7,
+//! squared-exponential kernel with one lengthscale per dimension (ARD, partially pooled), one
+//! shared, or either chosen by BIC; hyperparameters by maximum marginal likelihood), the acquisition functions EI, log-EI, PI and UCB of Feith and Rueckert's eqs. 5-7,
 //! and an ask/tell [`Optimizer`] that never owns the loop.
 //!
 //! Data flow: [`Space`] (user units) -> unit cube -> [`gp`] -> [`acquisition`] evaluated on
@@ -28,6 +28,7 @@ pub mod space;
 
 pub use acquisition::Acquisition;
 pub use error::{Error, Result};
+pub use fit::Lengthscales;
 pub use kernel::{Hyperparameters, Kernel};
 pub use objective::{evaluation_seed, EvalContext, Objective, ObjectiveError};
 pub use optimizer::{Direction, Observation, Optimizer, OptimizerConfig};

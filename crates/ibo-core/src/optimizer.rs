@@ -487,8 +487,10 @@ impl Optimizer {
     ) -> Vec<f64> {
         let dim = self.config.space.dim();
         let acquisition = self.config.acquisition.for_polishing();
-        // The incumbent f(x*) of eqs. 5-6: the best observed (standardized) value.
-        let best = model.gp.targets().iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        // The incumbent f(x*) of eqs. 5-6: the best posterior mean at an observed point. With
+        // noiseless observations that is the best observed (standardized) value; with noise it
+        // is not one lucky draw.
+        let best = model.gp.training_means().into_iter().fold(f64::NEG_INFINITY, f64::max);
         let polish_box = sampler.polish_box(dim);
         let mut candidates = sampler.sample(self.config.candidates, dim, rng);
         if self.config.local_candidates > 0 {

@@ -304,6 +304,10 @@ pub fn optimizer_config(
     };
     config.polish_starts = 0;
     config.local_candidates = 0;
+    // The paper's GP: one lengthscale, Matern 3/2, plain marginal likelihood.
+    config.kernel = ibo_core::Kernel::Matern32;
+    config.fit.lengthscales = ibo_core::fit::Lengthscales::Isotropic;
+    config.fit.lengthscale_prior = false;
     config
 }
 

@@ -27,6 +27,8 @@ pub fn config(
     polish_starts: usize,
     polish_iterations: usize,
     lengthscale_prior: bool,
+    lengthscales: &str,
+    lengthscale_spread: f64,
     seed: u64,
 ) -> PyResult<OptimizerConfig> {
     let mut config = OptimizerConfig::new(space);
@@ -40,6 +42,8 @@ pub fn config(
     config.polish_starts = polish_starts;
     config.polish_iterations = polish_iterations;
     config.fit.lengthscale_prior = lengthscale_prior;
+    config.fit.lengthscales = lengthscales.parse().map_err(errors::core)?;
+    config.fit.lengthscale_spread = lengthscale_spread;
     config.seed = seed;
     config.validate().map_err(errors::core)?;
     Ok(config)
@@ -50,9 +54,11 @@ pub fn config(
 /// `bounds` is a sequence of `(lower, upper)` pairs, one per parameter, in your units; `names`
 /// names the parameters (default `x0, x1, ...`). `direction` is `"maximize"` (the default, as
 /// for returns of a policy) or `"minimize"`. The GP has a Matern `kernel` (`"matern12"`,
-/// `"matern32"`, the default, `"matern52"` or `"se"`) with one lengthscale per parameter fitted
-/// by marginal likelihood (with the Hvarfner et al. 2024 lengthscale prior unless
-/// `lengthscale_prior=False`); the `acquisition` is `"log-ei"` (default), `"ei"`, `"pi"` or
+/// `"matern32"`, the default, `"matern52"` or `"se"`) whose `lengthscales` are one per parameter
+/// (`"ard"`, the default, pulled toward their geometric mean by a normal prior on their logs
+/// with standard deviation `lengthscale_spread`, 0 for none), one shared (`"isotropic"`, the
+/// paper's GP) or chosen by BIC at every full fit (`"auto"`), fitted by marginal likelihood
+/// (with the Hvarfner et al. 2024 lengthscale prior if `lengthscale_prior=True`); the `acquisition` is `"log-ei"` (default), `"ei"`, `"pi"` or
 /// `"ucb"`, with margin `kappa` (EI, log-EI, PI) or weight `ucb_lambda` (UCB). The first
 /// `initial_points` asks are a quasi-random design. Everything is seeded by `seed`: the same
 /// seed and the same told values give the same points, in Python as in Rust.
@@ -67,7 +73,8 @@ impl PyOptimizer {
     #[pyo3(signature = (
         bounds, *, names=None, direction="maximize", kernel="matern32", acquisition="log-ei",
         kappa=0.0, ucb_lambda=2.0, initial_points=10, candidates=1024, local_candidates=256,
-        polish_starts=4, polish_iterations=20, lengthscale_prior=true, seed=0
+        polish_starts=4, polish_iterations=20, lengthscale_prior=false, lengthscales="ard",
+        lengthscale_spread=0.5, seed=0
     ))]
     #[allow(clippy::too_many_arguments)]
     fn new(
@@ -84,6 +91,8 @@ impl PyOptimizer {
         polish_starts: usize,
         polish_iterations: usize,
         lengthscale_prior: bool,
+        lengthscales: &str,
+        lengthscale_spread: f64,
         seed: u64,
     ) -> PyResult<Self> {
         let space = convert::space(bounds, names)?;
@@ -100,6 +109,8 @@ impl PyOptimizer {
             polish_starts,
             polish_iterations,
             lengthscale_prior,
+            lengthscales,
+            lengthscale_spread,
             seed,
         )?;
         Ok(Self { inner: Optimizer::new(config).map_err(errors::core)? })
