@@ -20,7 +20,7 @@ class Optimizer:
         *,
         names: Optional[Sequence[str]] = None,
         direction: str = "maximize",
-        kernel: str = "matern32",
+        kernel: str = "auto",
         acquisition: str = "log-ei",
         kappa: float = 0.0,
         ucb_lambda: float = 2.0,

@@ -94,6 +94,24 @@ def test_observations_best_and_prediction():
     assert opt.config["direction"] == "minimize"
 
 
+def test_model_choices_reach_the_core():
+    bounds = [(0.0, 1.0)] * 3
+    auto = ibo.Optimizer(bounds)
+    assert auto.config["kernel"] == "matern32" and auto.config["kernel_alternatives"] == ["matern52"]
+    assert auto.config["fit"]["lengthscales"] == "ard" and auto.config["fit"]["lengthscale_spread"] == 0.5
+    fixed = ibo.Optimizer(bounds, kernel="matern52", lengthscales="isotropic")
+    assert fixed.config["kernel"] == "matern52" and fixed.config["kernel_alternatives"] == []
+    for _ in range(14):
+        x = fixed.ask()
+        fixed.tell(x, float(np.sin(3 * x[0]) + x[1]))
+    lengthscales = fixed.hyperparameters["lengthscales"]
+    assert len(set(lengthscales.tolist())) == 1, lengthscales
+    with pytest.raises(ValueError, match="unknown lengthscales 'diagonal'"):
+        ibo.Optimizer(bounds, lengthscales="diagonal")
+    with pytest.raises(ValueError, match="lengthscale_spread"):
+        ibo.Optimizer(bounds, lengthscale_spread=-1.0)
+
+
 def test_empty_optimizer():
     opt = ibo.Optimizer([(0.0, 1.0)])
     assert opt.best is None and len(opt) == 0

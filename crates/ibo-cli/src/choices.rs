@@ -64,6 +64,9 @@ impl<E: ValueEnum + Clone + Send + Sync + 'static> TypedValueParser for Choice<E
 /// `--kernel`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum KernelArg {
+    /// Matern 3/2 or 5/2, whichever has the higher marginal likelihood at each full fit (the
+    /// default).
+    Auto,
     /// Matern 1/2.
     Matern12,
     /// Matern 3/2 (the paper's).
@@ -74,13 +77,53 @@ pub enum KernelArg {
     Se,
 }
 
-impl From<KernelArg> for Kernel {
+impl KernelArg {
+    /// Sets `config`'s kernel: `auto` keeps the library's default choice, a named kernel is
+    /// used alone.
+    pub fn apply(self, config: &mut ibo_core::OptimizerConfig) {
+        let defaults = ibo_core::OptimizerConfig::new(config.space.clone());
+        match Option::<Kernel>::from(self) {
+            None => {
+                config.kernel = defaults.kernel;
+                config.kernel_alternatives = defaults.kernel_alternatives;
+            }
+            Some(kernel) => {
+                config.kernel = kernel;
+                config.kernel_alternatives.clear();
+            }
+        }
+    }
+}
+
+impl From<KernelArg> for Option<Kernel> {
     fn from(kernel: KernelArg) -> Self {
-        match kernel {
+        Some(match kernel {
+            KernelArg::Auto => return None,
             KernelArg::Matern12 => Kernel::Matern12,
             KernelArg::Matern32 => Kernel::Matern32,
             KernelArg::Matern52 => Kernel::Matern52,
             KernelArg::Se => Kernel::SquaredExponential,
+        })
+    }
+}
+
+/// `--lengthscales`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum LengthscalesArg {
+    /// One per parameter, pulled toward their mean (the default).
+    Ard,
+    /// One shared by every parameter (the paper's GP).
+    Isotropic,
+    /// Isotropic or ARD by BIC at each full fit.
+    Auto,
+}
+
+impl From<LengthscalesArg> for ibo_core::Lengthscales {
+    fn from(arg: LengthscalesArg) -> Self {
+        match arg {
+            LengthscalesArg::Ard => Self::Ard,
+            LengthscalesArg::Isotropic => Self::Isotropic,
+            LengthscalesArg::Auto => Self::Auto,
         }
     }
 }
@@ -224,7 +267,10 @@ mod tests {
     fn names_agree_with_the_libraries() {
         for kernel in KernelArg::value_variants() {
             let name = kernel.to_possible_value().unwrap().get_name().to_string();
-            assert_eq!(name.parse::<Kernel>().unwrap(), Kernel::from(*kernel), "{name}");
+            match Option::<Kernel>::from(*kernel) {
+                Some(k) => assert_eq!(name.parse::<Kernel>().unwrap(), k, "{name}"),
+                None => assert_eq!(name, "auto"),
+            }
         }
         for mode in ModeArg::value_variants() {
             let name = mode.to_possible_value().unwrap().get_name().to_string();

@@ -7,7 +7,7 @@
 //! its point came from: `init`, `bo` or `dm`.
 
 use crate::args::{positive_seconds, MetricArgs, Ros2EnvArgs};
-use crate::choices::{AcquisitionArg, Choice, DmArg, EnvArg, KernelArg, ModeArg};
+use crate::choices::{AcquisitionArg, Choice, DmArg, EnvArg, KernelArg, LengthscalesArg, ModeArg};
 use crate::progress::Progress;
 use anyhow::{bail, Context, Result};
 use clap::Args;
@@ -73,8 +73,12 @@ pub struct OptimizeArgs {
     #[arg(long, default_value_t = 2.0)]
     pub lambda: f64,
     /// Kernel of the GP.
-    #[arg(long, default_value = "matern32", value_parser = Choice::<KernelArg>::new("kernel"))]
+    #[arg(long, default_value = "auto", value_parser = Choice::<KernelArg>::new("kernel"))]
     pub kernel: KernelArg,
+    /// GP lengthscales: one per parameter (ard), one shared (isotropic, the paper's), or
+    /// chosen by BIC (auto).
+    #[arg(long, default_value = "ard", value_parser = Choice::<LengthscalesArg>::new("lengthscales"))]
+    pub lengthscales: LengthscalesArg,
     /// Candidates per ask.
     #[arg(long, default_value_t = 1024)]
     pub candidates: usize,
@@ -256,7 +260,8 @@ fn setup(args: &OptimizeArgs) -> Result<Setup> {
     } else {
         default_direction
     };
-    config.kernel = args.kernel.into();
+    args.kernel.apply(&mut config);
+    config.fit.lengthscales = args.lengthscales.into();
     config.acquisition = args.acquisition.build(args.kappa, args.lambda)?;
     config.initial_points = args.init;
     config.candidates = args.candidates;

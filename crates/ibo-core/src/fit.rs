@@ -39,7 +39,11 @@ impl std::str::FromStr for Lengthscales {
             "ard" => Ok(Self::Ard),
             "isotropic" | "iso" => Ok(Self::Isotropic),
             "auto" => Ok(Self::Auto),
-            _ => Err(invalid("lengthscales", format!("unknown {s:?}; use one of {}", Self::NAMES))),
+            _ => Err(crate::Error::Unknown {
+                kind: "lengthscales",
+                name: s.to_string(),
+                allowed: Self::NAMES.to_string(),
+            }),
         }
     }
 }

@@ -68,6 +68,12 @@ pub struct OptimizerConfig {
     pub direction: Direction,
     /// The GP's kernel.
     pub kernel: Kernel,
+    /// Other kernels tried at every full hyperparameter fit besides `kernel`: the one with the
+    /// highest maximized fit objective (log marginal likelihood plus the log priors; every
+    /// kernel has the same hyperparameters) is used until the next full fit. Empty: `kernel`
+    /// only (states saved before this setting load so).
+    #[serde(default)]
+    pub kernel_alternatives: Vec<Kernel>,
     /// The acquisition function.
     pub acquisition: Acquisition,
     /// Quasi-random design points before the GP takes over (observations told without asking
@@ -95,7 +101,7 @@ pub struct OptimizerConfig {
 }
 
 impl OptimizerConfig {
-    /// Defaults: maximize, Matern 3/2, log-EI, 10 initial points, 1024 candidates plus 256
+    /// Defaults: maximize, Matern 3/2 or 5/2 (whichever fits better), log-EI, 10 initial points, 1024 candidates plus 256
     /// around the best observations, 4 polished
     /// for 20 iterations, refit on every new observation, seed 0.
     pub fn new(space: Space) -> Self {
@@ -103,6 +109,7 @@ impl OptimizerConfig {
             space,
             direction: Direction::Maximize,
             kernel: Kernel::Matern32,
+            kernel_alternatives: vec![Kernel::Matern52],
             acquisition: Acquisition::default(),
             initial_points: 10,
             candidates: 1024,
@@ -169,6 +176,9 @@ pub struct Optimizer {
     factored_at: usize,
     /// Observations at the last full (restarted) hyperparameter fit.
     full_fit_at: usize,
+    /// The kernel of the last fit when the kernel is chosen per fit.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    fitted_kernel: Option<Kernel>,
     #[serde(skip)]
     model: Option<Model>,
 }
@@ -188,6 +198,8 @@ struct OptimizerState {
     fitted_at: usize,
     factored_at: usize,
     full_fit_at: usize,
+    #[serde(default)]
+    fitted_kernel: Option<Kernel>,
 }
 
 impl TryFrom<OptimizerState> for Optimizer {
@@ -210,6 +222,9 @@ impl TryFrom<OptimizerState> for Optimizer {
         };
         if s.design_shift.len() != dim || !s.design_shift.iter().all(|u| (0.0..1.0).contains(u)) {
             return Err(corrupt("the design shift needs one value in [0, 1) per parameter"));
+        }
+        if s.fitted_kernel.is_some_and(|k| !s.config.kernel_alternatives.contains(&k)) {
+            return Err(corrupt("the fitted kernel is not among the kernel alternatives"));
         }
         let n = s.observations.len();
         if s.fitted_at > n || s.factored_at > n || s.full_fit_at > n {
@@ -238,6 +253,7 @@ impl TryFrom<OptimizerState> for Optimizer {
             fitted_at: s.fitted_at,
             factored_at: s.factored_at,
             full_fit_at: s.full_fit_at,
+            fitted_kernel: s.fitted_kernel,
             model: None,
         })
     }
@@ -291,6 +307,7 @@ impl Optimizer {
             fitted_at: 0,
             factored_at: 0,
             full_fit_at: 0,
+            fitted_kernel: None,
             model: None,
         })
     }
@@ -298,6 +315,11 @@ impl Optimizer {
     /// The configuration it was built with.
     pub fn config(&self) -> &OptimizerConfig {
         &self.config
+    }
+
+    /// The kernel of the current model: the configured one, or the one the last fit chose.
+    pub fn kernel(&self) -> Kernel {
+        self.fitted_kernel.unwrap_or(self.config.kernel)
     }
 
     /// The search space.
@@ -348,27 +370,49 @@ impl Optimizer {
         // Work on copies so that a numerical failure leaves the state exactly as it was.
         let mut rng = self.rng.clone();
         let mut full_fit_at = self.full_fit_at;
+        let mut fitted_kernel = self.fitted_kernel;
         let (model, hyper, fitted) = if refit_due {
             let (inputs, targets, offset, scale) = self.training_data(n);
             let full = self.hyperparameters.is_none()
                 || n as f64 >= self.config.fit.full_fit_growth * self.full_fit_at as f64;
-            let fit = fit_hyperparameters(
-                self.config.kernel,
-                &inputs,
-                &targets,
-                self.config.space.dim(),
-                match (&self.hyperparameters, full) {
-                    (Some(h), false) => FitStart::Warm(h),
-                    (h, _) => FitStart::Full(h.as_ref()),
-                },
-                &self.config.fit,
-                &mut rng,
-            )?;
+            let start = match (&self.hyperparameters, full) {
+                (Some(h), false) => FitStart::Warm(h),
+                (h, _) => FitStart::Full(h.as_ref()),
+            };
+            let dim = self.config.space.dim();
+            let kernels: Vec<Kernel> = if full {
+                let mut k = vec![self.config.kernel];
+                for a in &self.config.kernel_alternatives {
+                    if !k.contains(a) {
+                        k.push(*a);
+                    }
+                }
+                k
+            } else {
+                vec![self.kernel()]
+            };
+            let mut chosen: Option<(Kernel, crate::fit::Fit)> = None;
+            for k in kernels {
+                let fit = fit_hyperparameters(
+                    k,
+                    &inputs,
+                    &targets,
+                    dim,
+                    start,
+                    &self.config.fit,
+                    &mut rng,
+                )?;
+                if chosen.as_ref().is_none_or(|(_, c)| fit.objective > c.objective) {
+                    chosen = Some((k, fit));
+                }
+            }
+            let (kernel, fit) = chosen.expect("at least one kernel");
+            fitted_kernel = Some(kernel);
             if full {
                 full_fit_at = n;
             }
             let gp = GaussianProcess::from_factor(
-                self.config.kernel,
+                kernel,
                 fit.hyperparameters.clone(),
                 inputs,
                 targets,
@@ -392,6 +436,7 @@ impl Optimizer {
             self.fitted_at = n;
             self.factored_at = n;
             self.full_fit_at = full_fit_at;
+            self.fitted_kernel = fitted_kernel.filter(|k| *k != self.config.kernel);
         }
         self.model = Some(model);
         Ok(self.config.space.from_unit(&unit))
@@ -470,7 +515,7 @@ impl Optimizer {
             self.hyperparameters.clone().unwrap_or_else(|| self.config.fit.default_start(dim));
         let base = self.factored_at.min(n).max(1);
         let (inputs, _, _, _) = self.training_data(base);
-        let mut gp = GaussianProcess::new(self.config.kernel, hyper, inputs, vec![0.0; base], dim)?;
+        let mut gp = GaussianProcess::new(self.kernel(), hyper, inputs, vec![0.0; base], dim)?;
         for o in &self.observations[base..n] {
             gp.add(&self.config.space.to_unit(&o.x), 0.0)?;
         }

@@ -1,5 +1,6 @@
-//! The kinds of lengthscales (issue 11): one per dimension (ARD) with partial pooling, one
-//! shared (the paper's GP), or chosen by BIC; and the noise-aware incumbent of EI.
+//! The model choices of issue 11: lengthscales one per dimension (ARD) with partial pooling,
+//! one shared (the paper's GP), or chosen by BIC; the kernel chosen by marginal likelihood; and
+//! the noise-aware incumbent of EI.
 
 use ibo_core::fit::{fit_hyperparameters, FitOptions, FitStart, Lengthscales};
 use ibo_core::gp::{log_marginal_likelihood_with_gradient, GaussianProcess};
@@ -140,4 +141,63 @@ fn bad_settings_are_refused_with_their_name() {
     }
     let err = "diagonal".parse::<Lengthscales>().unwrap_err().to_string();
     assert!(err.contains("ard, isotropic, auto"), "{err}");
+}
+
+/// The kernel an optimizer with the default alternatives picks after `n` tells of `f`, and
+/// whether it is the one with the higher maximized fit objective on the same data.
+fn chosen_kernel(f: impl Fn(&[f64]) -> f64, n: usize) -> (Kernel, bool) {
+    let space = Space::from_bounds(&[(0.0, 1.0), (0.0, 1.0)]).unwrap();
+    let config = OptimizerConfig::new(space);
+    assert_eq!(config.kernel_alternatives, vec![Kernel::Matern52]);
+    let options = config.fit.clone();
+    let mut opt = Optimizer::new(config).unwrap();
+    let (x, y) = data(9, n, 2, &f);
+    for (p, v) in x.chunks(2).zip(&y) {
+        opt.tell(p, *v).unwrap();
+    }
+    opt.ask().unwrap();
+    // The optimizer standardizes the values; so does this reference fit.
+    let mean = y.iter().sum::<f64>() / n as f64;
+    let sd = (y.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n as f64).sqrt();
+    let z: Vec<f64> = y.iter().map(|v| (v - mean) / sd).collect();
+    let objective = |k| {
+        let mut rng = Rng::seed_from_u64(0);
+        fit_hyperparameters(k, &x, &z, 2, FitStart::Full(None), &options, &mut rng)
+            .unwrap()
+            .objective
+    };
+    let better = if objective(Kernel::Matern52) > objective(Kernel::Matern32) {
+        Kernel::Matern52
+    } else {
+        Kernel::Matern32
+    };
+    (opt.kernel(), opt.kernel() == better)
+}
+
+#[test]
+fn the_kernel_with_the_higher_marginal_likelihood_is_used() {
+    // A smooth function favours the smoother kernel, a kinked one the rougher.
+    let (smooth, consistent) = chosen_kernel(|u| (3.0 * u[0]).sin() + (2.0 * u[1]).cos(), 30);
+    assert_eq!(smooth, Kernel::Matern52);
+    assert!(consistent);
+    let (kinked, consistent) = chosen_kernel(|u| (u[0] - 0.5).abs() + (u[1] - 0.3).abs(), 30);
+    assert_eq!(kinked, Kernel::Matern32);
+    assert!(consistent);
+}
+
+#[test]
+fn a_fixed_kernel_is_used_alone_and_a_state_naming_an_unknown_choice_is_refused() {
+    let space = Space::from_bounds(&[(0.0, 1.0), (0.0, 1.0)]).unwrap();
+    let mut config = OptimizerConfig::new(space);
+    config.kernel_alternatives.clear();
+    let mut opt = Optimizer::new(config).unwrap();
+    for _ in 0..14 {
+        let x = opt.ask().unwrap();
+        opt.tell(&x, (3.0 * x[0]).sin()).unwrap();
+    }
+    assert_eq!(opt.kernel(), Kernel::Matern32);
+    let mut state: serde_json::Value = serde_json::to_value(&opt).unwrap();
+    state["fitted_kernel"] = serde_json::json!("matern52");
+    let err = serde_json::from_value::<Optimizer>(state).unwrap_err().to_string();
+    assert!(err.contains("fitted kernel"), "{err}");
 }

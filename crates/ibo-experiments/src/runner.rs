@@ -306,6 +306,7 @@ pub fn optimizer_config(
     config.local_candidates = 0;
     // The paper's GP: one lengthscale, Matern 3/2, plain marginal likelihood.
     config.kernel = ibo_core::Kernel::Matern32;
+    config.kernel_alternatives.clear();
     config.fit.lengthscales = ibo_core::fit::Lengthscales::Isotropic;
     config.fit.lengthscale_prior = false;
     config

@@ -33,7 +33,16 @@ pub fn config(
 ) -> PyResult<OptimizerConfig> {
     let mut config = OptimizerConfig::new(space);
     config.direction = crate::optimizer::direction(direction)?;
-    config.kernel = kernel.parse::<Kernel>().map_err(errors::core)?;
+    if kernel != "auto" {
+        config.kernel = kernel.parse::<Kernel>().map_err(|_| {
+            errors::core(ibo_core::Error::Unknown {
+                kind: "kernel",
+                name: kernel.to_string(),
+                allowed: format!("auto, {}", Kernel::NAMES),
+            })
+        })?;
+        config.kernel_alternatives.clear();
+    }
     config.acquisition =
         Acquisition::from_name(acquisition, kappa, ucb_lambda).map_err(errors::core)?;
     config.initial_points = initial_points;
@@ -53,8 +62,9 @@ pub fn config(
 ///
 /// `bounds` is a sequence of `(lower, upper)` pairs, one per parameter, in your units; `names`
 /// names the parameters (default `x0, x1, ...`). `direction` is `"maximize"` (the default, as
-/// for returns of a policy) or `"minimize"`. The GP has a Matern `kernel` (`"matern12"`,
-/// `"matern32"`, the default, `"matern52"` or `"se"`) whose `lengthscales` are one per parameter
+/// for returns of a policy) or `"minimize"`. The GP's `kernel` is `"auto"` (the default:
+/// Matern 3/2 or 5/2, whichever has the higher marginal likelihood at each full fit) or one of
+/// `"matern12"`, `"matern32"`, `"matern52"` and `"se"`; its `lengthscales` are one per parameter
 /// (`"ard"`, the default, pulled toward their geometric mean by a normal prior on their logs
 /// with standard deviation `lengthscale_spread`, 0 for none), one shared (`"isotropic"`, the
 /// paper's GP) or chosen by BIC at every full fit (`"auto"`), fitted by marginal likelihood
@@ -71,7 +81,7 @@ pub struct PyOptimizer {
 impl PyOptimizer {
     #[new]
     #[pyo3(signature = (
-        bounds, *, names=None, direction="maximize", kernel="matern32", acquisition="log-ei",
+        bounds, *, names=None, direction="maximize", kernel="auto", acquisition="log-ei",
         kappa=0.0, ucb_lambda=2.0, initial_points=10, candidates=1024, local_candidates=256,
         polish_starts=4, polish_iterations=20, lengthscale_prior=false, lengthscales="ard",
         lengthscale_spread=0.5, seed=0
