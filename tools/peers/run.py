@@ -41,10 +41,16 @@ RAW = ROOT / "docs" / "results" / "peers" / "raw"
 TOOLS = ("ibo", "bayes_opt", "optuna", "botorch")
 
 
+# The sources that decide ibo's results: a commit that touches none of them (docs, records)
+# keeps ibo's records valid.
+IBO_SOURCES = ("crates/ibo-core", "crates/ibo-python", "python", "Cargo.lock")
+
+
 def ibo_commit() -> str:
+    """The last commit that changed ibo's sources (short hash)."""
     try:
-        return subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True,
-                              text=True, check=True).stdout.strip()
+        return subprocess.run(["git", "-C", str(ROOT), "log", "-1", "--format=%h", "--", *IBO_SOURCES],
+                              capture_output=True, text=True, check=True).stdout.strip()
     except Exception:  # pragma: no cover
         return "unknown"
 
@@ -66,8 +72,8 @@ def check_ibo_is_current():
     that ibo's records belong to the commit they are tagged with."""
     import ibo
     built = pathlib.Path(ibo._ibo.__file__).stat().st_mtime
-    changed = subprocess.run(["git", "-C", str(ROOT), "log", "-1", "--format=%ct", "--", "crates/ibo-core",
-                              "crates/ibo-python", "python"], capture_output=True, text=True, check=True).stdout.strip()
+    changed = subprocess.run(["git", "-C", str(ROOT), "log", "-1", "--format=%ct", "--", *IBO_SOURCES],
+                             capture_output=True, text=True, check=True).stdout.strip()
     if changed and built < int(changed):
         raise SystemExit("the installed ibo package is older than its sources: run tools/peers/setup.sh first")
 
