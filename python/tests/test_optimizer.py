@@ -112,6 +112,34 @@ def test_model_choices_reach_the_core():
         ibo.Optimizer(bounds, lengthscale_spread=-1.0)
 
 
+def test_batches_pending_points_and_abandon():
+    opt = ibo.Optimizer([(-5.0, 10.0), (0.0, 15.0)], direction="minimize", seed=2)
+
+    def branin(x):
+        a, b, c, r, s, t = 1, 5.1 / (4 * np.pi**2), 5 / np.pi, 6, 10, 1 / (8 * np.pi)
+        return float(a * (x[1] - b * x[0] ** 2 + c * x[0] - r) ** 2 + s * (1 - t) * np.cos(x[0]) + s)
+
+    while len(opt) < 24:
+        batch = opt.ask_batch(4)
+        assert batch.shape == (4, 2) and opt.pending.shape == (4, 2)
+        assert len({tuple(p) for p in batch.tolist()}) == 4
+        for i in (2, 0, 3, 1):  # results arrive out of order
+            opt.tell(batch[i], branin(batch[i]))
+        assert opt.pending.shape == (0, 2)
+    x = opt.ask()
+    opt.abandon(x)
+    assert opt.pending.shape == (0, 2)
+    with pytest.raises(ValueError, match="not pending"):
+        opt.abandon(x)
+    # Pending points are part of the state.
+    flight = opt.ask_batch(2)
+    copy_ = ibo.Optimizer.from_state(opt.state())
+    assert np.array_equal(copy_.pending, flight)
+    assert np.array_equal(copy_.ask(), opt.ask())
+    with pytest.raises(ValueError, match="unknown pending fantasy 'optimist'"):
+        ibo.Optimizer([(0.0, 1.0)], pending_fantasy="optimist")
+
+
 def test_empty_optimizer():
     opt = ibo.Optimizer([(0.0, 1.0)])
     assert opt.best is None and len(opt) == 0

@@ -31,6 +31,6 @@ pub use error::{Error, Result};
 pub use fit::Lengthscales;
 pub use kernel::{Hyperparameters, Kernel};
 pub use objective::{evaluation_seed, EvalContext, Objective, ObjectiveError};
-pub use optimizer::{Direction, Observation, Optimizer, OptimizerConfig};
+pub use optimizer::{Direction, Observation, Optimizer, OptimizerConfig, PendingFantasy};
 pub use rng::Rng;
 pub use space::{Parameter, Space};

@@ -96,8 +96,50 @@ pub struct OptimizerConfig {
     pub refit_interval: usize,
     /// How hyperparameters are fitted.
     pub fit: FitOptions,
+    /// What an ask assumes about points asked and not yet told (several evaluations in
+    /// flight): see [`PendingFantasy`].
+    #[serde(default)]
+    pub pending_fantasy: PendingFantasy,
     /// Seed of the design shift and the candidates.
     pub seed: u64,
+}
+
+/// The value a pending point (asked, not yet told) is given in the model that chooses the next
+/// ask, so that asks in flight are spread out. Hyperparameters are always fitted on told
+/// observations only.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PendingFantasy {
+    /// The posterior mean at the point ("kriging believer", Ginsbourger, Le Riche and Carraro
+    /// 2010): its variance collapses, its neighbourhood keeps its promise.
+    #[default]
+    Believer,
+    /// The worst observed value ("constant liar", same source): the neighbourhood of a pending
+    /// point looks bad, which spreads a batch the most.
+    LiarWorst,
+    /// The mean observed value (constant liar with the mean).
+    LiarMean,
+}
+
+impl PendingFantasy {
+    /// Names accepted by `FromStr`.
+    pub const NAMES: &'static str = "believer, liar-worst, liar-mean";
+}
+
+impl FromStr for PendingFantasy {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "believer" | "kriging-believer" => Ok(Self::Believer),
+            "liar-worst" => Ok(Self::LiarWorst),
+            "liar-mean" => Ok(Self::LiarMean),
+            _ => Err(Error::Unknown {
+                kind: "pending fantasy",
+                name: s.to_string(),
+                allowed: Self::NAMES.to_string(),
+            }),
+        }
+    }
 }
 
 impl OptimizerConfig {
@@ -118,6 +160,7 @@ impl OptimizerConfig {
             polish_iterations: 20,
             refit_interval: 1,
             fit: FitOptions::default(),
+            pending_fantasy: PendingFantasy::default(),
             seed: 0,
         }
     }
@@ -179,6 +222,9 @@ pub struct Optimizer {
     /// The kernel of the last fit when the kernel is chosen per fit.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     fitted_kernel: Option<Kernel>,
+    /// Points asked and not yet told or abandoned (user units), oldest first.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pending: Vec<Vec<f64>>,
     #[serde(skip)]
     model: Option<Model>,
 }
@@ -200,6 +246,8 @@ struct OptimizerState {
     full_fit_at: usize,
     #[serde(default)]
     fitted_kernel: Option<Kernel>,
+    #[serde(default)]
+    pending: Vec<Vec<f64>>,
 }
 
 impl TryFrom<OptimizerState> for Optimizer {
@@ -213,6 +261,9 @@ impl TryFrom<OptimizerState> for Optimizer {
             if !o.y.is_finite() {
                 return Err(Error::NonFiniteValue(o.y));
             }
+        }
+        for x in &s.pending {
+            space.check(x)?;
         }
         let corrupt = |what: &str| {
             invalid(
@@ -254,6 +305,7 @@ impl TryFrom<OptimizerState> for Optimizer {
             factored_at: s.factored_at,
             full_fit_at: s.full_fit_at,
             fitted_kernel: s.fitted_kernel,
+            pending: s.pending,
             model: None,
         })
     }
@@ -308,6 +360,7 @@ impl Optimizer {
             factored_at: 0,
             full_fit_at: 0,
             fitted_kernel: None,
+            pending: Vec::new(),
             model: None,
         })
     }
@@ -347,8 +400,13 @@ impl Optimizer {
     }
 
     /// Whether the next ask comes from the initial design rather than the GP.
+    /// With points pending, the design ends once told and pending points together fill it
+    /// (and at least two are told, or all of a smaller design), so that q workers do not
+    /// stretch it by q - 1 points.
     pub fn in_initial_design(&self) -> bool {
-        self.observations.len() < self.config.initial_points.max(1)
+        let n = self.observations.len();
+        let k = self.config.initial_points.max(1);
+        n < k && (n + self.pending.len() < k || n < k.min(2))
     }
 
     /// The next point to evaluate (user units), from the default quasi-random candidates.
@@ -362,7 +420,9 @@ impl Optimizer {
         if self.in_initial_design() {
             let u = kronecker_points(self.design_asked, 1, &self.design_shift);
             self.design_asked += 1;
-            return Ok(self.config.space.from_unit(&u));
+            let x = self.config.space.from_unit(&u);
+            self.pending.push(x.clone());
+            return Ok(x);
         }
         let n = self.observations.len();
         let refit_due =
@@ -428,7 +488,12 @@ impl Optimizer {
             let hyper = model.gp.hyperparameters().clone();
             (model, hyper, false)
         };
-        let unit = self.maximize_acquisition(&model, sampler, &mut rng);
+        let unit = if self.pending.is_empty() {
+            self.maximize_acquisition(&model, sampler, &mut rng)
+        } else {
+            let fantasized = self.with_fantasies(&model)?;
+            self.maximize_acquisition(&fantasized, sampler, &mut rng)
+        };
         // Commit.
         self.rng = rng;
         if fitted {
@@ -439,7 +504,91 @@ impl Optimizer {
             self.fitted_kernel = fitted_kernel.filter(|k| *k != self.config.kernel);
         }
         self.model = Some(model);
-        Ok(self.config.space.from_unit(&unit))
+        let x = self.config.space.from_unit(&unit);
+        self.pending.push(x.clone());
+        Ok(x)
+    }
+
+    /// `q` points to evaluate at once (several workers): each ask counts the ones before it
+    /// as pending, so the points are distinct. On an error nothing changes.
+    pub fn ask_batch(&mut self, q: usize) -> Result<Vec<Vec<f64>>> {
+        self.ask_batch_with(q, &Kronecker)
+    }
+
+    /// [`Optimizer::ask_batch`] with candidates from `sampler`.
+    pub fn ask_batch_with(
+        &mut self,
+        q: usize,
+        sampler: &dyn CandidateSampler,
+    ) -> Result<Vec<Vec<f64>>> {
+        let saved = self.clone();
+        let mut points = Vec::with_capacity(q);
+        for _ in 0..q {
+            match self.ask_with(sampler) {
+                Ok(x) => points.push(x),
+                Err(e) => {
+                    *self = saved;
+                    return Err(e);
+                }
+            }
+        }
+        Ok(points)
+    }
+
+    /// Points asked and not yet told or abandoned, oldest first (user units).
+    pub fn pending(&self) -> &[Vec<f64>] {
+        &self.pending
+    }
+
+    /// Gives up a pending point (its evaluation failed or will never report): later asks no
+    /// longer count it. Errors if `x` is not pending; nothing changes then.
+    pub fn abandon(&mut self, x: &[f64]) -> Result<()> {
+        match self.pending_index(x) {
+            Some(i) => {
+                self.pending.remove(i);
+                Ok(())
+            }
+            None => Err(invalid(
+                "abandon",
+                "the point is not pending (it was never asked, or was told or abandoned \
+                 already)",
+            )),
+        }
+    }
+
+    /// The oldest pending point within [`DUPLICATE_TOLERANCE`] of `x` in the unit cube.
+    fn pending_index(&self, x: &[f64]) -> Option<usize> {
+        if x.len() != self.config.space.dim() {
+            return None;
+        }
+        let u = self.config.space.to_unit(x);
+        self.pending.iter().position(|p| {
+            self.config
+                .space
+                .to_unit(p)
+                .iter()
+                .zip(&u)
+                .all(|(a, b)| (a - b).abs() <= DUPLICATE_TOLERANCE)
+        })
+    }
+
+    /// `model` plus every pending point with its fantasy value (standardized, maximization
+    /// oriented), for choosing the next ask. `O(n^2)` per pending point.
+    fn with_fantasies(&self, model: &Model) -> Result<Model> {
+        let mut fantasized = model.clone();
+        let targets = model.gp.targets();
+        let worst = targets.iter().copied().fold(f64::INFINITY, f64::min);
+        let mean = targets.iter().sum::<f64>() / targets.len().max(1) as f64;
+        for x in &self.pending {
+            let u = self.config.space.to_unit(x);
+            let value = match self.config.pending_fantasy {
+                PendingFantasy::Believer => fantasized.gp.predict(&u).0[0],
+                PendingFantasy::LiarWorst => worst,
+                PendingFantasy::LiarMean => mean,
+            };
+            fantasized.gp.add(&u, value)?;
+        }
+        Ok(fantasized)
     }
 
     /// Records an observation. `x` may be any point inside the bounds (asked or not); `y` must
@@ -448,6 +597,9 @@ impl Optimizer {
         self.config.space.check(x)?;
         if !y.is_finite() {
             return Err(Error::NonFiniteValue(y));
+        }
+        if let Some(i) = self.pending_index(x) {
+            self.pending.remove(i);
         }
         self.observations.push(Observation { x: x.to_vec(), y });
         let n = self.observations.len();
@@ -622,8 +774,9 @@ impl Optimizer {
 
     /// `best` unless it repeats an observation (within [`DUPLICATE_TOLERANCE`] of the unit
     /// cube in every coordinate), as it does on a flat or very noisy objective where every
-    /// polished start runs into the same corner: then the best-scoring point that is new, first
-    /// among the `polished` ones, then among the candidates in score `order`.
+    /// polished start runs into the same corner, or comes within [`PENDING_SEPARATION`] of a
+    /// pending point: then the best-scoring point that is new, first among the `polished` ones,
+    /// then among the candidates in score `order`.
     fn unobserved(
         &self,
         best: Vec<f64>,
@@ -634,10 +787,16 @@ impl Optimizer {
     ) -> Vec<f64> {
         let observed: Vec<Vec<f64>> =
             self.observations.iter().map(|o| self.config.space.to_unit(&o.x)).collect();
+        let pending: Vec<Vec<f64>> =
+            self.pending.iter().map(|x| self.config.space.to_unit(x)).collect();
         let new = |u: &[f64]| {
             !observed
                 .iter()
                 .any(|o| o.iter().zip(u).all(|(a, b)| (a - b).abs() <= DUPLICATE_TOLERANCE))
+                && !pending.iter().any(|p| {
+                    p.iter().zip(u).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt()
+                        < PENDING_SEPARATION
+                })
         };
         if new(&best) {
             return best;
@@ -651,6 +810,11 @@ impl Optimizer {
             .unwrap_or(best)
     }
 }
+
+/// The smallest distance (Euclidean, unit cube) between a new ask and a pending point. With
+/// the believer fantasy, the acquisition near a pending point can stay the highest up to
+/// rounding, and a batch would evaluate one point twice.
+pub const PENDING_SEPARATION: f64 = 1e-3;
 
 /// Two points closer than this in every unit-cube coordinate are the same observation.
 pub const DUPLICATE_TOLERANCE: f64 = 1e-9;

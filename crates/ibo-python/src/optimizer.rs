@@ -29,6 +29,7 @@ pub fn config(
     lengthscale_prior: bool,
     lengthscales: &str,
     lengthscale_spread: f64,
+    pending_fantasy: &str,
     seed: u64,
 ) -> PyResult<OptimizerConfig> {
     let mut config = OptimizerConfig::new(space);
@@ -53,6 +54,7 @@ pub fn config(
     config.fit.lengthscale_prior = lengthscale_prior;
     config.fit.lengthscales = lengthscales.parse().map_err(errors::core)?;
     config.fit.lengthscale_spread = lengthscale_spread;
+    config.pending_fantasy = pending_fantasy.parse().map_err(errors::core)?;
     config.seed = seed;
     config.validate().map_err(errors::core)?;
     Ok(config)
@@ -68,7 +70,9 @@ pub fn config(
 /// (`"ard"`, the default, pulled toward their geometric mean by a normal prior on their logs
 /// with standard deviation `lengthscale_spread`, 0 for none), one shared (`"isotropic"`, the
 /// paper's GP) or chosen by BIC at every full fit (`"auto"`), fitted by marginal likelihood
-/// (with the Hvarfner et al. 2024 lengthscale prior if `lengthscale_prior=True`); the `acquisition` is `"log-ei"` (default), `"ei"`, `"pi"` or
+/// (with the Hvarfner et al. 2024 lengthscale prior if `lengthscale_prior=True`). Points asked
+/// and not yet told are pending; the next ask gives them the value `pending_fantasy` says
+/// (`"believer"`, the default, `"liar-worst"` or `"liar-mean"`). The `acquisition` is `"log-ei"` (default), `"ei"`, `"pi"` or
 /// `"ucb"`, with margin `kappa` (EI, log-EI, PI) or weight `ucb_lambda` (UCB). The first
 /// `initial_points` asks are a quasi-random design. Everything is seeded by `seed`: the same
 /// seed and the same told values give the same points, in Python as in Rust.
@@ -84,7 +88,7 @@ impl PyOptimizer {
         bounds, *, names=None, direction="maximize", kernel="auto", acquisition="log-ei",
         kappa=0.0, ucb_lambda=2.0, initial_points=10, candidates=1024, local_candidates=256,
         polish_starts=4, polish_iterations=20, lengthscale_prior=false, lengthscales="ard",
-        lengthscale_spread=0.5, seed=0
+        lengthscale_spread=0.5, pending_fantasy="believer", seed=0
     ))]
     #[allow(clippy::too_many_arguments)]
     fn new(
@@ -103,6 +107,7 @@ impl PyOptimizer {
         lengthscale_prior: bool,
         lengthscales: &str,
         lengthscale_spread: f64,
+        pending_fantasy: &str,
         seed: u64,
     ) -> PyResult<Self> {
         let space = convert::space(bounds, names)?;
@@ -121,6 +126,7 @@ impl PyOptimizer {
             lengthscale_prior,
             lengthscales,
             lengthscale_spread,
+            pending_fantasy,
             seed,
         )?;
         Ok(Self { inner: Optimizer::new(config).map_err(errors::core)? })
@@ -135,11 +141,35 @@ impl PyOptimizer {
         array1(py, &x)
     }
 
+    /// `q` points to evaluate at once (several workers), a numpy array of shape `(q, d)`.
+    /// Every asked point stays pending until it is told or abandoned, and later asks account
+    /// for pending points (see `pending_fantasy`), so the points are distinct. On an error
+    /// nothing changes.
+    fn ask_batch<'py>(&mut self, py: Python<'py>, q: usize) -> PyResult<Bound<'py, PyAny>> {
+        let inner = &mut self.inner;
+        let points = py.detach(|| inner.ask_batch(q)).map_err(errors::core)?;
+        array2(py, &points, self.inner.space().dim())
+    }
+
     /// Records that `x` (length `d`, inside the bounds) has the finite value `y`. Any point
-    /// can be told, asked or not. On an error nothing changes.
+    /// can be told, asked or not, in any order; a pending point is no longer pending. On an
+    /// error nothing changes.
     fn tell(&mut self, x: &Bound<'_, PyAny>, y: f64) -> PyResult<()> {
         let x = point(x, "x")?;
         self.inner.tell(&x, y).map_err(errors::core)
+    }
+
+    /// Gives up the pending point `x` (its evaluation failed): later asks no longer count it.
+    /// Raises `ValueError` if `x` is not pending.
+    fn abandon(&mut self, x: &Bound<'_, PyAny>) -> PyResult<()> {
+        let x = point(x, "x")?;
+        self.inner.abandon(&x).map_err(errors::core)
+    }
+
+    /// The points asked and not yet told or abandoned, oldest first: shape `(k, d)`.
+    #[getter]
+    fn pending<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        array2(py, self.inner.pending(), self.inner.space().dim())
     }
 
     /// The best observation as `(x, y)` (numpy array, float) in the optimizer's direction, or
