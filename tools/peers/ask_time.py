@@ -46,6 +46,15 @@ def main():
     tool = ROOT / "target" / "release" / "examples" / "optimizer_state"
     if not tool.exists():
         raise SystemExit(f"build it first: cargo build --release -p ibo-core --example optimizer_state")
+    # Both sides must run the same sources: a binary or a wheel older than ibo's last change
+    # would compare two versions of the code.
+    changed = subprocess.run(["git", "-C", str(ROOT), "log", "-1", "--format=%ct", "--", "crates/ibo-core"],
+                             capture_output=True, text=True, check=True).stdout.strip()
+    if changed and tool.stat().st_mtime < int(changed):
+        raise SystemExit("the optimizer_state example is older than crates/ibo-core: "
+                         "cargo build --release -p ibo-core --example optimizer_state")
+    if changed and pathlib.Path(ibo._ibo.__file__).stat().st_mtime < int(changed):
+        raise SystemExit("the installed ibo package is older than crates/ibo-core: run tools/peers/setup.sh")
 
     f = ibo.TestFunction("rosenbrock", dim=args.d)
     rng = np.random.default_rng(0)

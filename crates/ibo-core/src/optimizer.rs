@@ -94,6 +94,13 @@ pub struct OptimizerConfig {
     /// Hyperparameters are refitted when at least this many observations arrived since the last
     /// fit; in between, new observations extend the Cholesky factor in `O(n^2)`.
     pub refit_interval: usize,
+    /// ... or when they grew by at least this fraction of the observations at the last fit,
+    /// if that is more: at n = 400 and 0.02, every 8 observations. A warm refit costs
+    /// `O(n^3)`, the incremental update `O(n^2)`, and at large n one observation moves the
+    /// hyperparameters little. States saved before this setting load with 0 (every
+    /// `refit_interval`).
+    #[serde(default)]
+    pub refit_growth: f64,
     /// How hyperparameters are fitted.
     pub fit: FitOptions,
     /// What an ask assumes about points asked and not yet told (several evaluations in
@@ -143,9 +150,9 @@ impl FromStr for PendingFantasy {
 }
 
 impl OptimizerConfig {
-    /// Defaults: maximize, Matern 3/2 or 5/2 (whichever fits better), log-EI, 10 initial points, 1024 candidates plus 256
-    /// around the best observations, 4 polished
-    /// for 20 iterations, refit on every new observation, seed 0.
+    /// Defaults: maximize, Matern 3/2 or 5/2 (whichever fits better), log-EI, 10 initial
+    /// points, 1024 candidates plus 256 around the best observations, 4 polished for 20
+    /// iterations, refit on every new observation, pending points as believed, seed 0.
     pub fn new(space: Space) -> Self {
         Self {
             space,
@@ -159,6 +166,7 @@ impl OptimizerConfig {
             polish_starts: 4,
             polish_iterations: 20,
             refit_interval: 1,
+            refit_growth: DEFAULT_REFIT_GROWTH,
             fit: FitOptions::default(),
             pending_fantasy: PendingFantasy::default(),
             seed: 0,
@@ -174,6 +182,12 @@ impl OptimizerConfig {
         }
         if self.refit_interval == 0 {
             return Err(invalid("refit_interval", "must be at least 1"));
+        }
+        if !(self.refit_growth.is_finite() && (0.0..1.0).contains(&self.refit_growth)) {
+            return Err(invalid(
+                "refit_growth",
+                format!("must be in [0, 1) (0: every refit_interval); got {}", self.refit_growth),
+            ));
         }
         Ok(())
     }
@@ -370,6 +384,12 @@ impl Optimizer {
         &self.config
     }
 
+    /// Observations after the last fit that make the next ask refit the hyperparameters.
+    fn refit_after(&self) -> usize {
+        let growth = (self.config.refit_growth * self.fitted_at as f64).floor() as usize;
+        self.config.refit_interval.max(growth)
+    }
+
     /// The kernel of the current model: the configured one, or the one the last fit chose.
     pub fn kernel(&self) -> Kernel {
         self.fitted_kernel.unwrap_or(self.config.kernel)
@@ -425,8 +445,7 @@ impl Optimizer {
             return Ok(x);
         }
         let n = self.observations.len();
-        let refit_due =
-            self.hyperparameters.is_none() || n - self.fitted_at >= self.config.refit_interval;
+        let refit_due = self.hyperparameters.is_none() || n - self.fitted_at >= self.refit_after();
         // Work on copies so that a numerical failure leaves the state exactly as it was.
         let mut rng = self.rng.clone();
         let mut full_fit_at = self.full_fit_at;
@@ -451,22 +470,30 @@ impl Optimizer {
             } else {
                 vec![self.kernel()]
             };
+            // A kernel whose fit fails numerically is passed over; the ask fails only if all do.
+            // The alternatives start from the default start and the first kernel's optimum,
+            // without random restarts: kernels of one family have similar optima.
             let mut chosen: Option<(Kernel, crate::fit::Fit)> = None;
+            let mut failure = None;
+            let alternative_options = FitOptions { restarts: 0, ..self.config.fit.clone() };
             for k in kernels {
-                let fit = fit_hyperparameters(
-                    k,
-                    &inputs,
-                    &targets,
-                    dim,
-                    start,
-                    &self.config.fit,
-                    &mut rng,
-                )?;
-                if chosen.as_ref().is_none_or(|(_, c)| fit.objective > c.objective) {
-                    chosen = Some((k, fit));
+                let first = chosen.as_ref().map(|(_, c)| c.hyperparameters.clone());
+                let (start, options) = match (full, &first) {
+                    (true, Some(h)) => (FitStart::Full(Some(h)), &alternative_options),
+                    _ => (start, &self.config.fit),
+                };
+                match fit_hyperparameters(k, &inputs, &targets, dim, start, options, &mut rng) {
+                    Ok(fit) => {
+                        if chosen.as_ref().is_none_or(|(_, c)| fit.objective > c.objective) {
+                            chosen = Some((k, fit));
+                        }
+                    }
+                    Err(e) => failure = Some(e),
                 }
             }
-            let (kernel, fit) = chosen.expect("at least one kernel");
+            let Some((kernel, fit)) = chosen else {
+                return Err(failure.expect("at least one kernel was fitted"));
+            };
             fitted_kernel = Some(kernel);
             if full {
                 full_fit_at = n;
@@ -491,7 +518,7 @@ impl Optimizer {
         let unit = if self.pending.is_empty() {
             self.maximize_acquisition(&model, sampler, &mut rng)
         } else {
-            let fantasized = self.with_fantasies(&model)?;
+            let fantasized = self.with_fantasies(&model);
             self.maximize_acquisition(&fantasized, sampler, &mut rng)
         };
         // Commit.
@@ -574,7 +601,7 @@ impl Optimizer {
 
     /// `model` plus every pending point with its fantasy value (standardized, maximization
     /// oriented), for choosing the next ask. `O(n^2)` per pending point.
-    fn with_fantasies(&self, model: &Model) -> Result<Model> {
+    fn with_fantasies(&self, model: &Model) -> Model {
         let mut fantasized = model.clone();
         let targets = model.gp.targets();
         let worst = targets.iter().copied().fold(f64::INFINITY, f64::min);
@@ -586,9 +613,11 @@ impl Optimizer {
                 PendingFantasy::LiarWorst => worst,
                 PendingFantasy::LiarMean => mean,
             };
-            fantasized.gp.add(&u, value)?;
+            // A pending point the factor cannot take (numerically on top of a told one) adds
+            // nothing that the told point does not already say.
+            let _ = fantasized.gp.add(&u, value);
         }
-        Ok(fantasized)
+        fantasized
     }
 
     /// Records an observation. `x` may be any point inside the bounds (asked or not); `y` must
@@ -810,6 +839,11 @@ impl Optimizer {
             .unwrap_or(best)
     }
 }
+
+/// The default [`OptimizerConfig::refit_growth`]: on the peer suite's budgets (n <= 100) it
+/// refits at every ask but every other one from n = 100; it makes the 500-evaluation run of
+/// Rosenbrock-15 cheaper (tools/peers/long_run.py).
+pub const DEFAULT_REFIT_GROWTH: f64 = 0.02;
 
 /// The smallest distance (Euclidean, unit cube) between a new ask and a pending point. With
 /// the believer fantasy, the acquisition near a pending point can stay the highest up to

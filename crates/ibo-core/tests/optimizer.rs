@@ -279,3 +279,37 @@ fn a_linear_objective_is_climbed_at_any_scale() {
         assert!(opt.best().unwrap().x[0] > 0.99, "scale {scale:e}");
     }
 }
+
+/// `refit_growth`: at 200 observations and 0.02 the hyperparameters are refitted after 4 new
+/// observations, not before; 0 refits at every ask; out-of-range values are refused.
+#[test]
+fn hyperparameters_are_refitted_as_the_data_grows() {
+    let f = by_name("branin", None).unwrap();
+    let mut rng = ibo_core::Rng::seed_from_u64(3);
+    let point =
+        |rng: &mut ibo_core::Rng| vec![rng.uniform_range(-5.0, 10.0), rng.uniform_range(0.0, 15.0)];
+    for (growth, stale_asks) in [(0.02, 3), (0.0, 0)] {
+        let mut c = config("branin", 1);
+        c.refit_growth = growth;
+        let mut opt = Optimizer::new(c).unwrap();
+        for _ in 0..200 {
+            let x = point(&mut rng);
+            opt.tell(&x, f.value(&x)).unwrap();
+        }
+        opt.ask().unwrap();
+        let fitted = opt.hyperparameters().unwrap().clone();
+        for i in 1..=4 {
+            let x = point(&mut rng);
+            opt.tell(&x, f.value(&x)).unwrap();
+            opt.ask().unwrap();
+            let same = opt.hyperparameters().unwrap() == &fitted;
+            assert_eq!(same, i <= stale_asks, "growth {growth}, {i} new observations");
+        }
+    }
+    for bad in [-0.1, 1.0, f64::NAN] {
+        let mut c = config("branin", 1);
+        c.refit_growth = bad;
+        let err = Optimizer::new(c).unwrap_err().to_string();
+        assert!(err.contains("refit_growth"), "{err}");
+    }
+}
