@@ -71,7 +71,7 @@ def main():
     warm = ibo.Optimizer(f.bounds, direction="minimize", seed=0)
     for p, v in zip(points[:-1], values[:-1]):
         warm.tell(p, v)
-    warm.ask()
+    warm.abandon(warm.ask())  # not evaluated: no point stays pending
     warm.tell(points[-1], values[-1])
     states = {"cold": cold.state(), "warm": warm.state()}
 

@@ -62,14 +62,18 @@ fn time_asks(n: usize, d: usize, repeats: usize) -> Result<(f64, f64)> {
         let x = random_point(&mut rng);
         opt.tell(&x, f.value(&x))?;
     }
-    opt.ask()?;
+    // The asked points are not evaluated (random points are told instead): each is abandoned,
+    // so that no point stays pending and every ask is that of a sequential loop.
+    let asked = opt.ask()?;
+    opt.abandon(&asked)?;
     let mut times = Vec::with_capacity(repeats);
     for _ in 0..repeats {
         let x = random_point(&mut rng);
         opt.tell(&x, f.value(&x))?;
         let start = Instant::now();
-        opt.ask()?;
+        let asked = opt.ask()?;
         times.push(start.elapsed().as_secs_f64());
+        opt.abandon(&asked)?;
     }
     times.sort_by(f64::total_cmp);
     Ok((quantile(&times, 0.5), quantile(&times, 0.9)))

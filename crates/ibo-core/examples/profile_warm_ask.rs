@@ -20,12 +20,16 @@ fn main() {
         let x = point(&mut rng);
         opt.tell(&x, f.value(&x)).unwrap();
     }
-    opt.ask().unwrap();
+    // The asked points are not evaluated (random points are told instead): abandon them, so
+    // that no point stays pending.
+    let asked = opt.ask().unwrap();
+    opt.abandon(&asked).unwrap();
     let start = Instant::now();
     for _ in 0..30 {
         let x = point(&mut rng);
         opt.tell(&x, f.value(&x)).unwrap();
-        opt.ask().unwrap();
+        let asked = opt.ask().unwrap();
+        opt.abandon(&asked).unwrap();
     }
     println!("{:.1} ms per ask", start.elapsed().as_secs_f64() * 1e3 / 30.0);
 }

@@ -218,6 +218,17 @@ pub struct Fit {
     pub evaluations: usize,
     /// The Cholesky factor of the training covariance at the fitted hyperparameters.
     pub cholesky: Cholesky,
+    /// Hyperparameters fitted: `d + 2` with ARD lengthscales, 3 with one shared.
+    pub parameters: usize,
+    /// Observations fitted.
+    pub observations: usize,
+}
+
+impl Fit {
+    /// Bayesian information criterion: `objective - parameters / 2 ln(observations)`.
+    pub fn bic(&self) -> f64 {
+        self.objective - 0.5 * self.parameters as f64 * (self.observations.max(1) as f64).ln()
+    }
 }
 
 /// Where a fit starts.
@@ -233,8 +244,8 @@ pub enum FitStart<'a> {
 /// Maximizes the (penalized) log marginal likelihood of `targets` at `inputs` (`n x dim`,
 /// unit cube) from `start`; random restarts draw from `rng`. `options.lengthscales` says
 /// whether the lengthscales are one per dimension, one shared, or chosen (see
-/// [`Lengthscales::Auto`]); a warm start keeps the kind of its hyperparameters (all equal:
-/// isotropic).
+/// [`Lengthscales::Auto`]); under `Auto`, a warm start keeps the kind of its hyperparameters
+/// (all lengthscales bit for bit equal: isotropic).
 pub fn fit_hyperparameters(
     kernel: Kernel,
     inputs: &[f64],
@@ -263,13 +274,10 @@ pub fn fit_hyperparameters(
             fit_kind(kernel, inputs, targets, dim, start, options, rng, iso)
         }
         (Lengthscales::Auto, FitStart::Full(_)) => {
-            let n = targets.len().max(1) as f64;
-            let bic =
-                |fit: &Fit, parameters: usize| fit.objective - 0.5 * parameters as f64 * n.ln();
             let iso = fit_kind(kernel, inputs, targets, dim, start, options, rng, true);
             let ard = fit_kind(kernel, inputs, targets, dim, start, options, rng, false);
             match (iso, ard) {
-                (Ok(i), Ok(a)) => Ok(if bic(&i, 3) >= bic(&a, dim + 2) { i } else { a }),
+                (Ok(i), Ok(a)) => Ok(if i.bic() >= a.bic() { i } else { a }),
                 (Ok(f), Err(_)) | (Err(_), Ok(f)) => Ok(f),
                 (Err(e), Err(_)) => Err(e),
             }
@@ -392,5 +400,12 @@ fn fit_kind(
         // Not reached while the minimizer returns its lowest point; refactor to be safe.
         _ => marginal_likelihood_terms(kernel, &hyperparameters, inputs, targets, dim)?.2,
     };
-    Ok(Fit { hyperparameters, objective: -best_value * n, evaluations, cholesky })
+    Ok(Fit {
+        hyperparameters,
+        objective: -best_value * n,
+        evaluations,
+        cholesky,
+        parameters: count + 2,
+        observations: targets.len(),
+    })
 }

@@ -69,8 +69,9 @@ pub struct OptimizerConfig {
     /// The GP's kernel.
     pub kernel: Kernel,
     /// Other kernels tried at every full hyperparameter fit besides `kernel`: the one with the
-    /// highest maximized fit objective (log marginal likelihood plus the log priors; every
-    /// kernel has the same hyperparameters) is used until the next full fit. Empty: `kernel`
+    /// highest BIC of its fit (maximized log marginal likelihood plus log priors, minus
+    /// `k/2 ln n` for its `k` hyperparameters; with `Lengthscales::Auto` one kernel's fit may
+    /// be isotropic and another's ARD) is used until the next full fit. Empty: `kernel`
     /// only (states saved before this setting load so).
     #[serde(default)]
     pub kernel_alternatives: Vec<Kernel>,
@@ -152,7 +153,8 @@ impl FromStr for PendingFantasy {
 impl OptimizerConfig {
     /// Defaults: maximize, Matern 3/2 or 5/2 (whichever fits better), log-EI, 10 initial
     /// points, 1024 candidates plus 256 around the best observations, 4 polished for 20
-    /// iterations, refit on every new observation, pending points as believed, seed 0.
+    /// iterations, refit at every ask up to 100 observations and then every 2 % of growth,
+    /// pending points as believed, seed 0.
     pub fn new(space: Space) -> Self {
         Self {
             space,
@@ -446,11 +448,22 @@ impl Optimizer {
         }
         let n = self.observations.len();
         let refit_due = self.hyperparameters.is_none() || n - self.fitted_at >= self.refit_after();
+        // Between refits the current model is reused. If it cannot be rebuilt (a told point
+        // that the factor could not take), refit now rather than fail at every ask until the
+        // next refit is due.
+        let reused = match self.model.take() {
+            Some(m) if m.n == n && !refit_due => Some(m),
+            _ if !refit_due => self.rebuild_model().ok(),
+            _ => None,
+        };
         // Work on copies so that a numerical failure leaves the state exactly as it was.
         let mut rng = self.rng.clone();
         let mut full_fit_at = self.full_fit_at;
         let mut fitted_kernel = self.fitted_kernel;
-        let (model, hyper, fitted) = if refit_due {
+        let (model, hyper, fitted) = if let Some(model) = reused {
+            let hyper = model.gp.hyperparameters().clone();
+            (model, hyper, false)
+        } else {
             let (inputs, targets, offset, scale) = self.training_data(n);
             let full = self.hyperparameters.is_none()
                 || n as f64 >= self.config.fit.full_fit_growth * self.full_fit_at as f64;
@@ -484,7 +497,7 @@ impl Optimizer {
                 };
                 match fit_hyperparameters(k, &inputs, &targets, dim, start, options, &mut rng) {
                     Ok(fit) => {
-                        if chosen.as_ref().is_none_or(|(_, c)| fit.objective > c.objective) {
+                        if chosen.as_ref().is_none_or(|(_, c)| fit.bic() > c.bic()) {
                             chosen = Some((k, fit));
                         }
                     }
@@ -507,13 +520,6 @@ impl Optimizer {
                 fit.cholesky,
             )?;
             (Model { gp, n, offset, scale }, fit.hyperparameters, true)
-        } else {
-            let model = match self.model.take() {
-                Some(m) if m.n == n => m,
-                _ => self.rebuild_model()?,
-            };
-            let hyper = model.gp.hyperparameters().clone();
-            (model, hyper, false)
         };
         let unit = if self.pending.is_empty() {
             self.maximize_acquisition(&model, sampler, &mut rng)
@@ -549,7 +555,7 @@ impl Optimizer {
         sampler: &dyn CandidateSampler,
     ) -> Result<Vec<Vec<f64>>> {
         let saved = self.clone();
-        let mut points = Vec::with_capacity(q);
+        let mut points = Vec::with_capacity(q.min(1024));
         for _ in 0..q {
             match self.ask_with(sampler) {
                 Ok(x) => points.push(x),
@@ -621,7 +627,10 @@ impl Optimizer {
     }
 
     /// Records an observation. `x` may be any point inside the bounds (asked or not); `y` must
-    /// be finite. On error nothing changes.
+    /// be finite. If `x` is a pending point (within [`DUPLICATE_TOLERANCE`] of the unit cube in
+    /// every coordinate of an asked one), it is no longer pending; a point told other than as
+    /// asked (rounded, clipped) leaves the asked one pending: [`Optimizer::abandon`] it. On
+    /// error nothing changes.
     pub fn tell(&mut self, x: &[f64], y: f64) -> Result<()> {
         self.config.space.check(x)?;
         if !y.is_finite() {

@@ -74,7 +74,8 @@ pub fn config(
 /// and not yet told are pending; the next ask gives them the value `pending_fantasy` says
 /// (`"believer"`, the default, `"liar-worst"` or `"liar-mean"`). The `acquisition` is `"log-ei"` (default), `"ei"`, `"pi"` or
 /// `"ucb"`, with margin `kappa` (EI, log-EI, PI) or weight `ucb_lambda` (UCB). The first
-/// `initial_points` asks are a quasi-random design. Everything is seeded by `seed`: the same
+/// `initial_points` asks are a quasi-random design (with points pending, until told and pending
+/// points fill it). Everything is seeded by `seed`: the same
 /// seed and the same told values give the same points, in Python as in Rust.
 #[pyclass(module = "ibo._ibo", name = "Optimizer")]
 pub struct PyOptimizer {
@@ -152,8 +153,10 @@ impl PyOptimizer {
     }
 
     /// Records that `x` (length `d`, inside the bounds) has the finite value `y`. Any point
-    /// can be told, asked or not, in any order; a pending point is no longer pending. On an
-    /// error nothing changes.
+    /// can be told, asked or not, in any order; an asked point told as asked (to within 1e-9
+    /// of the range in every coordinate) is no longer pending. A point told other than as
+    /// asked (rounded, clipped) leaves the asked one pending: `abandon` it. On an error nothing
+    /// changes.
     fn tell(&mut self, x: &Bound<'_, PyAny>, y: f64) -> PyResult<()> {
         let x = point(x, "x")?;
         self.inner.tell(&x, y).map_err(errors::core)
