@@ -183,3 +183,37 @@ def test_an_optimizer_gives_its_settings():
     assert session.optimizer.config["kernel"] == "matern52"
     assert session.optimizer.config["initial_points"] == 4
     assert session.mode == "preference"
+
+
+def test_episodes_in_flight_are_told_in_any_order():
+    """Several robots: three points at once, told last first; one abandoned; the DM's answer in
+    flight updates the proposal at once."""
+    session = ibo.InteractiveSession([(-1.0, 1.0), (-1.0, 1.0)], direction="minimize", seed=4,
+                                     metric=ibo.Metric.regular(5))
+
+    def f(x):
+        return float((x[0] - 0.3) ** 2 + (x[1] + 0.2) ** 2)
+
+    a = session.next_step().x
+    b = session.next_concurrent_step().x
+    c = session.next_concurrent_step().x
+    assert len(session.in_flight) == 2 and len({tuple(p) for p in (a, b, c)}) == 3
+    for x in (c, b):
+        session.tell(f(x), x=x)
+    session.abandon(a)
+    assert session.episode == 2 and session.in_flight == []
+    with pytest.raises(ibo.IboError, match="neither the open evaluation nor in flight"):
+        session.abandon(a)
+    query = session.next_step()
+    while not isinstance(query, ibo.Query):  # the regular metric asks at tickets 15, 20, ...
+        session.tell(f(query.x))
+        query = session.next_step()
+    assert session.episode == 14, "ticket 15 = 14 told + the abandoned one"
+    session.answer(ibo.Shaping(query.x_best * 0.5))
+    bo = session.next_concurrent_step()
+    assert session.interactions == 1, "the answer counts before its point is told"
+    dm_point = session.in_flight[0]
+    assert dm_point.source == "dm"
+    session.tell(f(bo.x), x=bo.x)
+    session.tell(f(dm_point.x), x=dm_point.x)
+    assert session.sources[-2:] == ["bo", "dm"]

@@ -1,12 +1,18 @@
 """Regret of ibo with q evaluations in flight against ibo sequential, on the peer suite (issue 15).
 
-Every run starts from the shared initial design of run.py (told as such), then asks batches of q
-(`Optimizer.ask_batch`) and tells their results in a random order, up to 100 evaluations.
+Every run starts from the shared initial design of run.py (told as such), up to 100 evaluations.
+Two ways to keep q in flight:
+- `--schedule batch`: ask q points at once (`Optimizer.ask_batch`), tell their results in a random
+  order, ask the next q;
+- `--schedule async` (what `ibo optimize --workers q` does): keep q points pending; each
+  evaluation takes a random time (uniform between 0.5 and 1.5 times its mean, seeded), the one
+  that finishes first is told and a new point asked in its place. The clock is simulated, so a
+  run is reproducible and takes no longer than the asks.
 Prints, per function and budget, the ratio of the median regret over the seeds to that of the
 sequential ibo records in docs/results/peers/raw/ibo (which must belong to the installed ibo),
-and the smallest distance between two points of one batch (unit cube).
+and the smallest distance between two points in flight at once (unit cube).
 
-    tools/peers/.venv/bin/python tools/peers/batch.py [--q 4] [--fantasy believer] [--seeds 10]
+    tools/peers/.venv/bin/python tools/peers/batch.py [--q 4] [--schedule batch|async] [--fantasy believer] [--seeds 10]
 """
 
 import argparse
@@ -45,15 +51,45 @@ def one(f, seed, q, fantasy):
     return regret, closest
 
 
+def one_async(f, seed, q, fantasy):
+    import ibo
+    objective = suite.Objective(f, seed)
+    opt = ibo.Optimizer(f.bounds(), direction="minimize", seed=seed, initial_points=suite.INITIAL_POINTS,
+                        pending_fantasy=fantasy)
+    durations = np.random.default_rng(seed)
+    lo, hi = np.asarray(f.lower), np.asarray(f.upper)
+    regret, closest = [], np.inf
+    for x in run.design(f, seed):
+        opt.tell(x, objective(x))
+        regret.append(f.value(np.asarray(opt.best[0])) - f.minimum)
+    budget = max(suite.BUDGETS)
+    running = []  # (finish time, point)
+    now = 0.0
+    while len(opt) < budget:
+        while len(running) < q and len(opt) + len(running) < budget:
+            x = opt.ask()
+            unit = (x - lo) / (hi - lo)
+            for _, other in running:
+                closest = min(closest, float(np.linalg.norm(unit - (other - lo) / (hi - lo))))
+            running.append((now + durations.uniform(0.5, 1.5), x))
+        running.sort(key=lambda item: item[0])
+        now, x = running.pop(0)
+        opt.tell(x, objective(x))
+        regret.append(f.value(np.asarray(opt.best[0])) - f.minimum)
+    return regret, closest
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--q", type=int, default=4)
     parser.add_argument("--fantasy", default="believer")
+    parser.add_argument("--schedule", choices=["batch", "async"], default="batch")
     parser.add_argument("--seeds", type=int, default=len(suite.SEEDS))
     args = parser.parse_args()
     commit = run.ibo_commit()
     logs, closest = [], np.inf
-    print(f"ibo {commit}, q = {args.q}, fantasy {args.fantasy}: median regret with q in flight / sequential")
+    print(f"ibo {commit}, q = {args.q}, {args.schedule} schedule, fantasy {args.fantasy}: "
+          "median regret with q in flight / sequential")
     print(f"{'function':24s} " + " ".join(f"{b:>7d}" for b in suite.BUDGETS))
     for f in suite.SUITE:
         batch, sequential = [], []
@@ -62,7 +98,8 @@ def main():
             if not record["versions"]["ibo"].endswith("+" + commit):
                 raise SystemExit(f"{run.path_of('ibo', f.key, seed)} is not of ibo {commit}: run run.py --tools ibo first")
             sequential.append(record["regret"])
-            regret, c = one(f, seed, args.q, args.fantasy)
+            schedule = one if args.schedule == "batch" else one_async
+            regret, c = schedule(f, seed, args.q, args.fantasy)
             batch.append(regret)
             closest = min(closest, c)
         ratios = []
@@ -73,8 +110,11 @@ def main():
         print(f"{f.key:24s} " + " ".join(f"{r:7.2f}" for r in ratios), flush=True)
     for b in suite.BUDGETS:
         values = [v for bb, v in logs if bb == b]
-        print(f"budget {b}: geometric mean of the ratios {np.exp(np.mean(values)):.3f}, worst {np.exp(max(values)):.2f}")
-    print(f"smallest distance between two points of a batch (unit cube): {closest:.3g}")
+        within = sum(v <= np.log(1.3) for v in values)
+        print(f"budget {b}: geometric mean of the ratios {np.exp(np.mean(values)):.3f}, median "
+              f"{np.exp(np.median(values)):.3f}, worst {np.exp(max(values)):.2f}, "
+              f"{within}/{len(values)} functions within 1.3")
+    print(f"smallest distance between two points in flight at once (unit cube): {closest:.3g}")
 
 
 if __name__ == "__main__":

@@ -56,15 +56,19 @@ def ibo_commit() -> str:
 
 
 def versions():
-    import bayes_opt
-    import botorch
-    import optuna
-    import torch
+    """The versions of every tool installed here (a peer that is not installed, as in a light venv
+    that runs ibo alone, is recorded as None)."""
+    import importlib
 
     import ibo
-    return {"ibo": f"{ibo.__version__}+{ibo_commit()}", "bayes_opt": bayes_opt.__version__,
-            "optuna": optuna.__version__, "botorch": botorch.__version__, "torch": torch.__version__,
-            "numpy": np.__version__, "python": platform.python_version()}
+    found = {"ibo": f"{ibo.__version__}+{ibo_commit()}", "numpy": np.__version__,
+             "python": platform.python_version()}
+    for name in ("bayes_opt", "optuna", "botorch", "torch"):
+        try:
+            found[name] = importlib.import_module(name).__version__
+        except ImportError:
+            found[name] = None
+    return found
 
 
 def check_ibo_is_current():

@@ -14,6 +14,8 @@ use clap::Args;
 use ibo_core::external::ExternalObjective;
 use ibo_core::functions::by_name;
 use ibo_core::objective::FunctionObjective;
+use ibo_core::workers::CommandWorkers;
+use ibo_core::ConcurrentObjective;
 use ibo_core::{Direction, Objective, OptimizerConfig, Space};
 use ibo_interactive::decision_maker::{
     NoDecisionMaker, DEFAULT_DIMS, DEFAULT_NOISE_SD, DEFAULT_STEP,
@@ -46,6 +48,11 @@ pub struct OptimizeArgs {
     /// Seconds to wait for each answer of the objective command.
     #[arg(long, default_value_t = 60.0)]
     pub objective_timeout: f64,
+    /// Copies of the objective command evaluating points at once. Each request then carries
+    /// "worker" (0-based copy index); values are told as they come back, in any order. A
+    /// copy that dies is restarted and its point handed out once more, then abandoned.
+    #[arg(long, default_value_t = 1)]
+    pub workers: usize,
     /// Environment: a shipped task on the local simulator (cartpole, reacher, panda; its
     /// return is maximized), or `ros2`: each episode on an environment node over ROS2 topics
     /// (`ibo ros2 env`, or a robot; needs --ros2-task or --bounds).
@@ -177,8 +184,14 @@ fn parse_point(text: &str) -> Result<Vec<f64>> {
 /// Everything `run` needs, validated before anything runs.
 struct Setup {
     session: SessionConfig,
-    objective: Box<dyn Objective>,
+    objective: Evaluator,
     dm: Box<dyn DecisionMaker>,
+}
+
+/// One evaluation at a time, or several (`--workers`).
+enum Evaluator {
+    One(Box<dyn Objective>),
+    Many(Box<dyn ConcurrentObjective>),
 }
 
 /// The problem the flags name: its space, default direction and reference point, and how to
@@ -195,6 +208,15 @@ enum Problem {
 fn setup(args: &OptimizeArgs) -> Result<Setup> {
     if args.budget <= 0 {
         bail!("--budget must be a positive number of evaluations, got {}", args.budget);
+    }
+    if args.workers == 0 {
+        bail!("--workers must be at least 1 (copies of the objective command run at once)");
+    }
+    if args.workers > 1 && args.objective_cmd.is_none() {
+        bail!(
+            "--workers runs copies of an objective command: it needs --objective-cmd (a \
+             benchmark function or a local task runs one evaluation at a time)"
+        );
     }
     let mode = Mode::from(args.mode);
     let metric = args.metric.metric()?.unwrap_or_else(MetricConfig::regular);
@@ -276,14 +298,21 @@ fn setup(args: &OptimizeArgs) -> Result<Setup> {
         SessionConfig::library_default(config)
     };
     let dimension = session.optimizer.space.dim();
-    let objective: Box<dyn Objective> = match problem {
-        Problem::Function(f) => Box::new(FunctionObjective(f)),
+    let objective = match problem {
+        Problem::Function(f) => Evaluator::One(Box::new(FunctionObjective(f))),
         Problem::Command(command) => {
             let timeout = positive_seconds(args.objective_timeout, "--objective-timeout")?;
-            Box::new(ExternalObjective::spawn(&command, timeout).context("--objective-cmd")?)
+            if args.workers > 1 {
+                let workers = CommandWorkers::spawn(&command, args.workers, timeout)
+                    .context("--objective-cmd")?;
+                Evaluator::Many(Box::new(workers))
+            } else {
+                let one = ExternalObjective::spawn(&command, timeout).context("--objective-cmd")?;
+                Evaluator::One(Box::new(one))
+            }
         }
-        Problem::Task(task) => task,
-        Problem::Ros2 => Box::new(crate::ros2::connect(&args.ros2, dimension)?),
+        Problem::Task(task) => Evaluator::One(task),
+        Problem::Ros2 => Evaluator::One(Box::new(crate::ros2::connect(&args.ros2, dimension)?)),
     };
     Ok(Setup { session, objective, dm })
 }
@@ -309,6 +338,10 @@ impl Observer for Printer<'_> {
                 "iteration": iteration, "x": x, "y": y, "best_y": best_y,
                 "ask_seconds": ask_seconds, "source": source.name(),
             });
+            if episode.ticket != episode.episode {
+                // Told out of the order started: the request's "iteration" was this.
+                object["started"] = json!(episode.ticket + 1);
+            }
             if let Some(feedback) = &episode.feedback {
                 object["feedback"] = serde_json::to_value(feedback)?;
             }
@@ -335,6 +368,23 @@ impl Observer for Printer<'_> {
         self.progress.step(|| format!("best {best_y:.6e}"));
         Ok(Flow::Continue(()))
     }
+
+    fn lost(
+        &mut self,
+        _session: &InteractiveOptimizer,
+        x: &[f64],
+        error: &ibo_core::ObjectiveError,
+        reissued: bool,
+    ) -> std::result::Result<(), ObserverError> {
+        let what = if reissued {
+            "handed to a restarted copy once more"
+        } else {
+            "abandoned (it was lost twice)"
+        };
+        self.progress
+            .suspend(|| eprintln!("ibo: the evaluation of {x:?} was lost ({error}); it is {what}"));
+        Ok(())
+    }
 }
 
 pub fn run(args: OptimizeArgs) -> Result<()> {
@@ -350,13 +400,22 @@ pub fn run(args: OptimizeArgs) -> Result<()> {
         budget,
         progress: Progress::new(budget as u64, "evaluations"),
     };
-    let result = ibo_interactive::run(
-        &mut session,
-        objective.as_mut(),
-        dm.as_mut(),
-        budget,
-        &mut [&mut printer],
-    );
+    let result = match &mut objective {
+        Evaluator::One(one) => ibo_interactive::run(
+            &mut session,
+            one.as_mut(),
+            dm.as_mut(),
+            budget,
+            &mut [&mut printer],
+        ),
+        Evaluator::Many(many) => ibo_interactive::run::run_concurrent(
+            &mut session,
+            many.as_mut(),
+            dm.as_mut(),
+            budget,
+            &mut [&mut printer],
+        ),
+    };
     let progress = printer.progress;
     progress.finish();
     result?;
@@ -364,10 +423,13 @@ pub fn run(args: OptimizeArgs) -> Result<()> {
     let optimizer = session.optimizer();
     let best = optimizer.best().context("no evaluations were made")?;
     if args.json {
-        let summary = json!({
+        let mut summary = json!({
             "summary": true, "best_x": best.x, "best_y": best.y,
             "mode": mode.name(), "interactions": interactions,
         });
+        if session.abandoned() > 0 {
+            summary["abandoned"] = json!(session.abandoned());
+        }
         writeln!(out, "{summary}")?;
     } else {
         let names: Vec<String> = optimizer
@@ -382,6 +444,9 @@ pub fn run(args: OptimizeArgs) -> Result<()> {
             writeln!(out, "{} interactions ({} mode)", interactions, mode)?;
         }
     }
-    objective.finish()?;
+    match &mut objective {
+        Evaluator::One(one) => one.finish()?,
+        Evaluator::Many(many) => many.finish()?,
+    }
     Ok(())
 }

@@ -25,12 +25,16 @@ pub mod optimizer;
 pub mod rng;
 pub mod sampler;
 pub mod space;
+pub mod workers;
 
 pub use acquisition::Acquisition;
 pub use error::{Error, Result};
 pub use fit::Lengthscales;
 pub use kernel::{Hyperparameters, Kernel};
-pub use objective::{evaluation_seed, EvalContext, Objective, ObjectiveError};
+pub use objective::{
+    evaluation_seed, Completion, ConcurrentObjective, EvalContext, InOrder, Objective,
+    ObjectiveError, Outcome,
+};
 pub use optimizer::{Direction, Observation, Optimizer, OptimizerConfig, PendingFantasy};
 pub use rng::Rng;
 pub use space::{Parameter, Space};

@@ -107,6 +107,113 @@ impl<F: FnMut(&[f64]) -> f64> Objective for F {
     }
 }
 
+/// How an evaluation that a [`ConcurrentObjective`] ran came back.
+#[derive(Debug)]
+pub enum Outcome {
+    /// Its value, in the objective's sign (a non-finite value is refused by the run loop).
+    Value(f64),
+    /// The evaluation failed for this point (as [`Objective::evaluate`] failing): the run ends,
+    /// keeping what was told.
+    Failed(ObjectiveError),
+    /// Its worker died and the point was handed to another (or a restarted) worker: it is still
+    /// being evaluated, and another completion for it follows.
+    Reissued(ObjectiveError),
+    /// Its evaluation will never report (its worker died again, or cannot be restarted): the
+    /// run abandons the point and goes on.
+    Abandoned(ObjectiveError),
+}
+
+/// One evaluation that came back from a [`ConcurrentObjective`].
+#[derive(Debug)]
+pub struct Completion {
+    /// The point, as submitted.
+    pub x: Vec<f64>,
+    /// Its context, as submitted (`episode` is the run's ticket for it).
+    pub context: EvalContext,
+    /// What came back.
+    pub outcome: Outcome,
+    /// Seconds the evaluation took (its last attempt).
+    pub seconds: f64,
+}
+
+/// J(θ) for several points at once: a pool of workers (copies of a command, several robots).
+/// Points are submitted and come back in any order; the run loop
+/// (`ibo_interactive::run_concurrent`) keeps `capacity()` of them running.
+pub trait ConcurrentObjective {
+    /// How many evaluations run at once (at least 1).
+    fn capacity(&self) -> usize;
+
+    /// Starts evaluating `x` (user units) with `context`; returns at once. More than
+    /// `capacity()` submissions wait for a free worker.
+    ///
+    /// # Errors
+    /// If the objective can no longer evaluate anything (a fatal error).
+    fn submit(&mut self, x: &[f64], context: &EvalContext) -> Result<(), ObjectiveError>;
+
+    /// Waits for the next evaluation to come back, in any order. Only called while at least
+    /// one submitted point has not come back as a value, a failure or abandoned.
+    ///
+    /// # Errors
+    /// If the objective as a whole failed (its workers cannot run at all).
+    fn wait(&mut self) -> Result<Completion, ObjectiveError>;
+
+    /// A short description for messages, e.g. "the objective command (4 workers)".
+    fn describe(&self) -> String;
+
+    /// Ends the objective once the run is over. The default does nothing.
+    fn finish(&mut self) -> Result<(), ObjectiveError> {
+        Ok(())
+    }
+}
+
+/// Any [`Objective`] as a [`ConcurrentObjective`] of a given capacity, evaluated on this
+/// thread: each submitted point is evaluated, in the order submitted, when a completion is
+/// waited for. Capacity 1 is a sequential run; capacity q is what q episodes of equal length on
+/// q robots give (they come back in the order started), reproducibly and on one core.
+pub struct InOrder<'a> {
+    objective: &'a mut dyn Objective,
+    capacity: usize,
+    queue: std::collections::VecDeque<(Vec<f64>, EvalContext)>,
+}
+
+impl<'a> InOrder<'a> {
+    /// Wraps `objective` with room for `capacity` (at least 1) evaluations in flight.
+    pub fn new(objective: &'a mut dyn Objective, capacity: usize) -> Self {
+        Self { objective, capacity: capacity.max(1), queue: std::collections::VecDeque::new() }
+    }
+}
+
+impl ConcurrentObjective for InOrder<'_> {
+    fn capacity(&self) -> usize {
+        self.capacity
+    }
+
+    fn submit(&mut self, x: &[f64], context: &EvalContext) -> Result<(), ObjectiveError> {
+        self.queue.push_back((x.to_vec(), *context));
+        Ok(())
+    }
+
+    fn wait(&mut self) -> Result<Completion, ObjectiveError> {
+        let Some((x, context)) = self.queue.pop_front() else {
+            return Err(ObjectiveError::fatal("wait() was called with nothing submitted"));
+        };
+        let started = std::time::Instant::now();
+        let outcome = match self.objective.evaluate(&x, &context) {
+            Ok(y) => Outcome::Value(y),
+            Err(error) => Outcome::Failed(error),
+        };
+        Ok(Completion { x, context, outcome, seconds: started.elapsed().as_secs_f64() })
+    }
+
+    fn describe(&self) -> String {
+        self.objective.describe()
+    }
+
+    fn finish(&mut self) -> Result<(), ObjectiveError> {
+        self.objective.finish()
+    }
+}
+
 /// A benchmark function as an objective (minimized by its optimizer's direction).
 pub struct FunctionObjective(pub Box<dyn TestFunction>);
 

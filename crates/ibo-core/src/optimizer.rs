@@ -573,6 +573,15 @@ impl Optimizer {
         &self.pending
     }
 
+    /// Counts `x` (user units, inside the bounds) as pending although this optimizer did not
+    /// ask it, e.g. a decision maker's point that is being evaluated alongside asked ones:
+    /// later asks keep away from it until it is told or abandoned. On error nothing changes.
+    pub fn add_pending(&mut self, x: &[f64]) -> Result<()> {
+        self.config.space.check(x)?;
+        self.pending.push(x.to_vec());
+        Ok(())
+    }
+
     /// Gives up a pending point (its evaluation failed or will never report): later asks no
     /// longer count it. Errors if `x` is not pending; nothing changes then.
     pub fn abandon(&mut self, x: &[f64]) -> Result<()> {

@@ -17,6 +17,7 @@
 //! [optimizer]                       # shared by every condition
 //! initial_points = 10               # quasi-random design points, >= 1
 //! candidates = 512                  # acquisition candidates per ask, >= 1
+//! # in_flight = 4                   # optional: episodes running at once (q robots), default 1
 //!
 //! [baselines]                       # non-interactive conditions
 //! acquisitions = ["ei", "pi", "ucb"]  # each on the paper's sampling scheme
@@ -87,6 +88,20 @@ pub struct RawOptimizer {
     pub initial_points: i64,
     /// Acquisition candidates per ask.
     pub candidates: i64,
+    /// Episodes running at once (the paper's loop: 1, the default). With q > 1 each ask counts
+    /// the q - 1 episodes still running as pending; the episodes come back in the order they
+    /// started, as q episodes of equal length on q robots would. Omitted when 1, so configs
+    /// stored before it existed are recognized on `--resume`.
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub in_flight: i64,
+}
+
+fn one() -> i64 {
+    1
+}
+
+fn is_one(n: &i64) -> bool {
+    *n == 1
 }
 
 /// `[baselines]`.
@@ -180,6 +195,8 @@ pub struct Experiment {
     pub initial_points: usize,
     /// Candidates per ask (>= 1).
     pub candidates: usize,
+    /// Episodes running at once (>= 1; 1 is the paper's sequential loop).
+    pub in_flight: usize,
     /// Every condition, baselines first, in the report's order.
     pub conditions: Vec<Condition>,
     /// The simulated DM.
@@ -228,6 +245,8 @@ impl Experiment {
             count("optimizer.initial_points", raw.optimizer.initial_points, "design points")?;
         let candidates =
             count("optimizer.candidates", raw.optimizer.candidates, "candidates per ask")?;
+        let in_flight =
+            count("optimizer.in_flight", raw.optimizer.in_flight, "episodes running at once")?;
 
         // The task and its representation.
         let task = ibo_envs::task(&raw.task.environment).map_err(|_| {
@@ -467,6 +486,7 @@ impl Experiment {
             runs,
             initial_points,
             candidates,
+            in_flight,
             conditions,
             decision_maker,
             problem,
@@ -515,6 +535,7 @@ impl Experiment {
             optimizer: RawOptimizer {
                 initial_points: initial_points as i64,
                 candidates: candidates as i64,
+                in_flight: 1,
             },
             baselines: RawBaselines {
                 acquisitions: vec!["ei".into()],
@@ -541,6 +562,7 @@ impl Experiment {
             runs,
             initial_points,
             candidates,
+            in_flight: 1,
             conditions,
             decision_maker,
             problem,

@@ -397,9 +397,11 @@ pub fn run_one(
         Box::new(NoDecisionMaker)
     };
     let mut forward = Forward { condition, run, started: Instant::now(), send };
-    let summary = ibo_interactive::run(
+    // q episodes at once come back in the order started (InOrder), so runs stay reproducible.
+    let mut in_order = ibo_core::InOrder::new(objective, experiment.in_flight);
+    let summary = ibo_interactive::run::run_concurrent(
         &mut session,
-        objective,
+        &mut in_order,
         dm.as_mut(),
         experiment.episodes,
         &mut [&mut forward],

@@ -144,6 +144,39 @@ fn numbers_do_not_depend_on_jobs() {
     }
 }
 
+/// `in_flight = 3`: every run still has its 12 episodes, the DM is asked at tickets that are
+/// multiples of 4 (episodes come back in the order started, so tickets are episodes), the
+/// points differ from the sequential runs after the design, and two runs agree exactly.
+#[test]
+fn episodes_in_flight_are_reproducible() {
+    let config = TINY.replace("candidates = 32", "candidates = 32\nin_flight = 3");
+    let experiment = Experiment::from_toml(&config, "in-flight.toml").unwrap();
+    assert_eq!(experiment.in_flight, 3);
+    let (a, b, sequential) = (fresh_dir("flight-a"), fresh_dir("flight-b"), fresh_dir("flight-1"));
+    run(&experiment, &a, &RunOptions::new(2)).unwrap();
+    run(&experiment, &b, &RunOptions::new(1)).unwrap();
+    run(&tiny(), &sequential, &RunOptions::new(2)).unwrap();
+    let (rows_a, rows_1) = (rows(&a), rows(&sequential));
+    assert_eq!(rows_a, rows(&b));
+    assert_eq!(rows_a.len(), 5 * 2 * 12);
+    let shaping: Vec<&str> = rows_a
+        .iter()
+        .filter(|r| r.condition.name() == "shaping-regular" && r.run == 0)
+        .map(|r| r.source.name())
+        .collect();
+    let mut expected = vec!["init"; 4];
+    expected.extend(["dm", "bo", "bo", "bo", "dm", "bo", "bo", "bo"]);
+    assert_eq!(shaping, expected);
+    assert_eq!(rows_a[..4], rows_1[..4], "the same design");
+    assert_ne!(rows_a, rows_1, "three in flight ask other points than one");
+    let zero = TINY.replace("candidates = 32", "candidates = 32\nin_flight = 0");
+    let error = Experiment::from_toml(&zero, "zero.toml").unwrap_err().to_string();
+    assert!(error.contains("optimizer.in_flight"), "{error}");
+    for d in [a, b, sequential] {
+        std::fs::remove_dir_all(d).unwrap();
+    }
+}
+
 /// An interrupted experiment resumes without redoing finished runs and without duplicates,
 /// and ends with exactly the rows of an uninterrupted one.
 #[test]

@@ -61,4 +61,6 @@ pub use metric::{InteractionMetric, Metric, MetricConfig};
 pub use mode::Mode;
 pub use proposal::{Proposal, ProposalConfig};
 pub use run::{run, Observer, RunError, RunSummary};
-pub use session::{CandidateSource, Episode, InteractiveOptimizer, SessionConfig, Source, Step};
+pub use session::{
+    CandidateSource, Episode, InFlight, InteractiveOptimizer, SessionConfig, Source, Step,
+};

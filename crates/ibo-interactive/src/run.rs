@@ -10,6 +10,15 @@
 //! the session refuses or an observer error ends the run with a [`RunError`] that keeps its
 //! cause; the open step stays open in the session, so a saved session resumes at that step.
 //!
+//! [`run_concurrent`] is the same loop for a [`ConcurrentObjective`] (several workers): it
+//! keeps up to `capacity()` evaluations running, starting each further one with
+//! [`InteractiveOptimizer::next_concurrent_step`], and tells the values in the order they come
+//! back. [`run`] is `run_concurrent` with one evaluation at a time ([`InOrder`]), so both
+//! take the same steps. Evaluations that a restored session holds in flight are submitted
+//! again first. A worker that died has its point re-issued or abandoned by the objective
+//! ([`Outcome`]); the observers hear of it ([`Observer::lost`]). A stop (observer or DM)
+//! starts nothing new but waits for the evaluations running and tells them.
+//!
 //! ```
 //! use ibo_core::{Direction, OptimizerConfig, Space};
 //! use ibo_interactive::run::{run, Observer};
@@ -35,7 +44,10 @@ use crate::decision_maker::{DecisionMaker, Query, Reply};
 use crate::error::Error;
 use crate::feedback::Feedback;
 use crate::session::{Episode, InteractiveOptimizer, Source, Step};
-use ibo_core::objective::{evaluation_seed, EvalContext, Objective, ObjectiveError};
+use ibo_core::objective::{
+    evaluation_seed, ConcurrentObjective, EvalContext, InOrder, Objective, ObjectiveError, Outcome,
+};
+use std::collections::BTreeMap;
 use std::ops::ControlFlow;
 use std::time::Instant;
 
@@ -85,6 +97,18 @@ pub trait Observer {
         Ok(())
     }
 
+    /// The evaluation of `x` was lost (its worker died): `reissued` if it runs again on
+    /// another worker, otherwise it has been abandoned in the session.
+    fn lost(
+        &mut self,
+        _session: &InteractiveOptimizer,
+        _x: &[f64],
+        _error: &ObjectiveError,
+        _reissued: bool,
+    ) -> Result<(), ObserverError> {
+        Ok(())
+    }
+
     /// `episode` was evaluated and told; the session's state includes it.
     fn episode(
         &mut self,
@@ -107,6 +131,15 @@ pub enum RunError {
         objective: String,
         /// The point it was asked for.
         x: Vec<f64>,
+        /// What went wrong.
+        #[source]
+        source: ObjectiveError,
+    },
+    /// A concurrent objective failed as a whole (its workers cannot run).
+    #[error("{objective} failed")]
+    Workers {
+        /// The objective's description.
+        objective: String,
         /// What went wrong.
         #[source]
         source: ObjectiveError,
@@ -164,32 +197,20 @@ pub fn run(
     budget: usize,
     observers: &mut [&mut dyn Observer],
 ) -> Result<RunSummary, RunError> {
-    let mut episodes = 0;
-    while session.episode() < budget {
-        for observer in observers.iter_mut() {
-            if observed("observer", observer.starting(session))?.is_break() {
-                return Ok(RunSummary { episodes, stopped: true });
-            }
-        }
-        match step(session, objective, dm, observers)? {
-            Outcome::Stopped => return Ok(RunSummary { episodes, stopped: true }),
-            Outcome::Done { stop, .. } => {
-                episodes += 1;
-                if stop {
-                    return Ok(RunSummary { episodes, stopped: session.episode() < budget });
-                }
-            }
-        }
-    }
-    Ok(RunSummary { episodes, stopped: false })
+    let mut one = InOrder::new(objective, 1);
+    drive(session, &mut one, dm, budget, observers, &mut None)
 }
 
-/// How one episode ended.
-enum Outcome {
-    /// The DM stopped with the query open.
-    Stopped,
-    /// The episode was told; `stop` if an observer asked to stop after it.
-    Done { episode: Episode, stop: bool },
+/// [`run`] with up to `objective.capacity()` evaluations at once (see the [module docs](self)).
+/// `budget` counts told episodes; abandoned ones do not count.
+pub fn run_concurrent(
+    session: &mut InteractiveOptimizer,
+    objective: &mut dyn ConcurrentObjective,
+    dm: &mut dyn DecisionMaker,
+    budget: usize,
+    observers: &mut [&mut dyn Observer],
+) -> Result<RunSummary, RunError> {
+    drive(session, objective, dm, budget, observers, &mut None)
 }
 
 /// One episode of Algorithm 1. Returns `None` when the DM stopped with the query open.
@@ -205,21 +226,162 @@ pub fn run_episode(
     dm: &mut dyn DecisionMaker,
     observers: &mut [&mut dyn Observer],
 ) -> Result<Option<Episode>, RunError> {
-    Ok(match step(session, objective, dm, observers)? {
-        Outcome::Stopped => None,
-        Outcome::Done { episode, .. } => Some(episode),
+    let mut one = InOrder::new(objective, 1);
+    let mut last = None;
+    let budget = session.episode() + 1;
+    drive(session, &mut one, dm, budget, observers, &mut last)?;
+    Ok(last)
+}
+
+/// An episode handed to the objective, until its value comes back.
+struct Started {
+    source: Source,
+    feedback: Option<Feedback>,
+    ask_seconds: f64,
+}
+
+/// The loop of [`run`] and [`run_concurrent`]; `last` receives the last episode told.
+fn drive(
+    session: &mut InteractiveOptimizer,
+    objective: &mut dyn ConcurrentObjective,
+    dm: &mut dyn DecisionMaker,
+    budget: usize,
+    observers: &mut [&mut dyn Observer],
+    last: &mut Option<Episode>,
+) -> Result<RunSummary, RunError> {
+    let capacity = objective.capacity().max(1);
+    let run_seed = session.config().optimizer.seed;
+    let context =
+        |ticket: usize| EvalContext { episode: ticket, seed: evaluation_seed(run_seed, ticket) };
+    let mut running: BTreeMap<usize, Started> = BTreeMap::new();
+    // What a restored session holds in flight runs again first.
+    for flight in session.in_flight().to_vec() {
+        for observer in observers.iter_mut() {
+            observed("evaluation", observer.evaluating(session, &flight.x, flight.source))?;
+        }
+        submit(objective, &flight.x, context(flight.ticket))?;
+        let started = Started { source: flight.source, feedback: None, ask_seconds: 0.0 };
+        running.insert(flight.ticket, started);
+    }
+    // Whether the open evaluation (if any) is already with the objective: then the next
+    // episode starts beside it.
+    let mut open_submitted = false;
+    let (mut episodes, mut stopping) = (0, false);
+    loop {
+        while !stopping && running.len() < capacity && session.episode() + running.len() < budget {
+            for observer in observers.iter_mut() {
+                stopping |= observed("observer", observer.starting(session))?.is_break();
+            }
+            if stopping {
+                break;
+            }
+            let Some((x, started)) = start(session, dm, observers, open_submitted)? else {
+                stopping = true;
+                break;
+            };
+            let ticket = session.ticket();
+            submit(objective, &x, context(ticket))?;
+            running.insert(ticket, started);
+            open_submitted = true;
+        }
+        if running.is_empty() {
+            break;
+        }
+        let done = objective
+            .wait()
+            .map_err(|source| RunError::Workers { objective: objective.describe(), source })?;
+        let ticket = done.context.episode;
+        let y = match done.outcome {
+            Outcome::Value(y) => y,
+            Outcome::Failed(source) => {
+                return Err(RunError::Objective {
+                    episode: ticket,
+                    objective: objective.describe(),
+                    x: done.x,
+                    source,
+                })
+            }
+            Outcome::Reissued(error) => {
+                for observer in observers.iter_mut() {
+                    observed("lost", observer.lost(session, &done.x, &error, true))?;
+                }
+                continue;
+            }
+            Outcome::Abandoned(error) => {
+                running.remove(&ticket);
+                session.abandon(&done.x)?;
+                for observer in observers.iter_mut() {
+                    observed("lost", observer.lost(session, &done.x, &error, false))?;
+                }
+                continue;
+            }
+        };
+        if !y.is_finite() {
+            return Err(RunError::NonFinite {
+                episode: ticket,
+                objective: objective.describe(),
+                y,
+            });
+        }
+        let Some(started) = running.remove(&ticket) else {
+            return Err(RunError::Workers {
+                objective: objective.describe(),
+                source: ObjectiveError::fatal(format!(
+                    "a value came back for episode {} that is not running",
+                    ticket + 1
+                )),
+            });
+        };
+        session.tell(&done.x, y)?;
+        let best_y = session.optimizer().best().map_or(y, |best| best.y);
+        let Started { source, feedback, ask_seconds } = started;
+        let episode = Episode {
+            episode: session.episode() - 1,
+            ticket,
+            x: done.x,
+            y,
+            best_y,
+            source,
+            feedback,
+            seed: done.context.seed,
+            ask_seconds,
+            evaluation_seconds: done.seconds,
+        };
+        episodes += 1;
+        for observer in observers.iter_mut() {
+            stopping |= observed("episode", observer.episode(session, &episode))?.is_break();
+        }
+        *last = Some(episode);
+    }
+    Ok(RunSummary { episodes, stopped: stopping && session.episode() < budget })
+}
+
+fn submit(
+    objective: &mut dyn ConcurrentObjective,
+    x: &[f64],
+    context: EvalContext,
+) -> Result<(), RunError> {
+    objective.submit(x, &context).map_err(|source| RunError::Objective {
+        episode: context.episode,
+        objective: objective.describe(),
+        x: x.to_vec(),
+        source,
     })
 }
 
-fn step(
+/// Starts one episode: the next step (beside the open evaluation if `beside`), the DM's
+/// answer after a query (a refused answer is given back to the DM, which may answer again; a
+/// skip runs this episode's BO step), and the observers' `evaluating`. `None` when the DM
+/// stopped with the query open.
+fn start(
     session: &mut InteractiveOptimizer,
-    objective: &mut dyn Objective,
     dm: &mut dyn DecisionMaker,
     observers: &mut [&mut dyn Observer],
-) -> Result<Outcome, RunError> {
+    beside: bool,
+) -> Result<Option<(Vec<f64>, Started)>, RunError> {
     let started = Instant::now();
-    let episode = session.episode();
-    let (x, source, feedback) = match session.next_step()? {
+    let step = if beside { session.next_concurrent_step()? } else { session.next_step()? };
+    let (x, source, feedback) = match step {
         Step::Evaluate { x, source } => (x, source, None),
         Step::Query(query) => {
             for observer in observers.iter_mut() {
@@ -228,7 +390,7 @@ fn step(
             let (feedback, x_user) = loop {
                 let feedback = match dm.respond(&query) {
                     Reply::Answer(feedback) => feedback,
-                    Reply::Stop => return Ok(Outcome::Stopped),
+                    Reply::Stop => return Ok(None),
                 };
                 match session.answer(feedback.clone()) {
                     Ok(x_user) => break (feedback, x_user),
@@ -236,8 +398,9 @@ fn step(
                     Err(error) => return Err(error.into()),
                 }
             };
+            let ticket = session.ticket();
             for observer in observers.iter_mut() {
-                observed("answer", observer.answered(session, episode, &feedback))?;
+                observed("answer", observer.answered(session, ticket, &feedback))?;
             }
             match x_user {
                 Some(x) => (x, Source::Dm, Some(feedback)),
@@ -252,26 +415,5 @@ fn step(
         observed("evaluation", observer.evaluating(session, &x, source))?;
     }
     let ask_seconds = started.elapsed().as_secs_f64();
-    let seed = evaluation_seed(session.config().optimizer.seed, episode);
-    let context = EvalContext { episode, seed };
-    let evaluation_started = Instant::now();
-    let y = objective.evaluate(&x, &context).map_err(|source| RunError::Objective {
-        episode,
-        objective: objective.describe(),
-        x: x.clone(),
-        source,
-    })?;
-    let evaluation_seconds = evaluation_started.elapsed().as_secs_f64();
-    if !y.is_finite() {
-        return Err(RunError::NonFinite { episode, objective: objective.describe(), y });
-    }
-    session.tell(&x, y)?;
-    let best_y = session.optimizer().best().map_or(y, |best| best.y);
-    let done =
-        Episode { episode, x, y, best_y, source, feedback, seed, ask_seconds, evaluation_seconds };
-    let mut stop = false;
-    for observer in observers.iter_mut() {
-        stop |= observed("episode", observer.episode(session, &done))?.is_break();
-    }
-    Ok(Outcome::Done { episode: done, stop })
+    Ok(Some((x, Started { source, feedback, ask_seconds })))
 }

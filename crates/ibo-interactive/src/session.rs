@@ -26,6 +26,17 @@
 //! than the one handed out) are errors that change nothing. `next_step()` while a step is open
 //! returns that same step again, so a front end that lost a reply can simply ask again.
 //!
+//! Several evaluations at once (several robots, workers of a command):
+//! [`InteractiveOptimizer::next_concurrent_step`] sets an open evaluation *in flight*
+//! ([`InteractiveOptimizer::in_flight`]) and starts the next step, whose ask counts every point
+//! in flight as pending ([`Optimizer::pending`]). `tell` takes the values of the open point and
+//! of the points in flight in any order; [`InteractiveOptimizer::abandon`] gives up one that
+//! will never report. Episodes are numbered by *ticket*, in the order they are started
+//! ([`InteractiveOptimizer::ticket`]): the metric is consulted and the evaluation seed drawn
+//! per ticket, so a sequential run (where ticket = episode) is unchanged. A DM's answer whose
+//! point goes in flight updates the proposal at once, so every later ask uses it. Only one
+//! query is open at a time.
+//!
 //! The whole state serializes (serde); a loop restored from JSON continues with the identical
 //! next step, also with a query or an evaluation open.
 //!
@@ -127,8 +138,12 @@ pub enum Step {
 /// One completed episode, as the run loop reports it ([`crate::run`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Episode {
-    /// 0-based episode index.
+    /// 0-based episode index: its place among the told episodes.
     pub episode: usize,
+    /// Its ticket ([`InteractiveOptimizer::ticket`]): its place in the order episodes were
+    /// started. Equal to `episode` in a sequential run.
+    #[serde(default)]
+    pub ticket: usize,
     /// The evaluated point (length `d`, user units).
     pub x: Vec<f64>,
     /// Its value, in the objective's sign.
@@ -209,6 +224,18 @@ impl SessionConfig {
     }
 }
 
+/// An evaluation set in flight by [`InteractiveOptimizer::next_concurrent_step`]: handed out,
+/// not yet told or abandoned.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct InFlight {
+    /// The episode's ticket: its number in the order episodes were started.
+    pub ticket: usize,
+    /// The point (length `d`, user units).
+    pub x: Vec<f64>,
+    /// Where it came from.
+    pub source: Source,
+}
+
 /// The DM's validated answer, kept until the point it produced is told.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 struct Answer {
@@ -243,9 +270,16 @@ pub struct InteractiveOptimizer {
     sources: Vec<Source>,
     skipped: Vec<usize>,
     pending: Pending,
+    in_flight: Vec<InFlight>,
+    abandoned: usize,
 }
 
-/// Serialized form of [`InteractiveOptimizer`].
+fn is_zero(n: &usize) -> bool {
+    *n == 0
+}
+
+/// Serialized form of [`InteractiveOptimizer`]. The fields of concurrent runs are omitted when
+/// empty, so that a sequential session writes what it wrote before they existed.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 struct SessionState {
     config: SessionConfig,
@@ -256,6 +290,10 @@ struct SessionState {
     sources: Vec<Source>,
     skipped: Vec<usize>,
     pending: Pending,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    in_flight: Vec<InFlight>,
+    #[serde(default, skip_serializing_if = "is_zero")]
+    abandoned: usize,
 }
 
 impl From<InteractiveOptimizer> for SessionState {
@@ -269,6 +307,8 @@ impl From<InteractiveOptimizer> for SessionState {
             sources: s.sources,
             skipped: s.skipped,
             pending: s.pending,
+            in_flight: s.in_flight,
+            abandoned: s.abandoned,
         }
     }
 }
@@ -298,6 +338,21 @@ impl TryFrom<SessionState> for InteractiveOptimizer {
         if let Pending::Evaluate { x, .. } = &s.pending {
             space.check(x)?;
         }
+        let issued = s.sources.len() + s.in_flight.len() + s.abandoned;
+        for (i, flight) in s.in_flight.iter().enumerate() {
+            space.check(&flight.x)?;
+            let repeated = s.in_flight[..i].iter().any(|f| f.ticket == flight.ticket);
+            if flight.ticket >= issued || repeated {
+                return Err(invalid(
+                    "in_flight",
+                    format!(
+                        "ticket {} is repeated or was never issued ({issued} episodes were \
+                         started); the saved session is corrupt, restore an intact copy",
+                        flight.ticket
+                    ),
+                ));
+            }
+        }
         Ok(Self {
             config: s.config,
             optimizer: s.optimizer,
@@ -307,8 +362,19 @@ impl TryFrom<SessionState> for InteractiveOptimizer {
             sources: s.sources,
             skipped: s.skipped,
             pending: s.pending,
+            in_flight: s.in_flight,
+            abandoned: s.abandoned,
         })
     }
+}
+
+/// Whether `a` is `b` within [`POINT_TOLERANCE`] of each parameter's range.
+fn close_to(space: &ibo_core::Space, a: &[f64], b: &[f64]) -> bool {
+    a.len() == b.len()
+        && a.iter()
+            .zip(b)
+            .zip(space.parameters())
+            .all(|((a, b), p)| (a - b).abs() <= POINT_TOLERANCE * p.width())
 }
 
 /// An out-of-order call: names what was called and what to call instead.
@@ -343,6 +409,8 @@ impl InteractiveOptimizer {
             sources: Vec::new(),
             skipped: Vec::new(),
             pending: Pending::Idle,
+            in_flight: Vec::new(),
+            abandoned: 0,
         })
     }
 
@@ -381,9 +449,27 @@ impl InteractiveOptimizer {
         &self.sources
     }
 
-    /// Episodes in which the DM was asked and skipped (they ran a BO step).
+    /// Episodes (tickets) in which the DM was asked and skipped (they ran a BO step).
     pub fn skipped(&self) -> &[usize] {
         &self.skipped
+    }
+
+    /// The ticket of the open step, or of the next one to start: episodes are numbered in the
+    /// order they are started, told, in flight and abandoned ones together. In a sequential
+    /// run it equals [`episode`](Self::episode).
+    pub fn ticket(&self) -> usize {
+        self.sources.len() + self.in_flight.len() + self.abandoned
+    }
+
+    /// Evaluations in flight ([`next_concurrent_step`](Self::next_concurrent_step)), oldest
+    /// first; the open step is not among them.
+    pub fn in_flight(&self) -> &[InFlight] {
+        &self.in_flight
+    }
+
+    /// Episodes started and abandoned ([`abandon`](Self::abandon)).
+    pub fn abandoned(&self) -> usize {
+        self.abandoned
     }
 
     /// The open step, if any (what `next_step()` would return again).
@@ -427,7 +513,7 @@ impl InteractiveOptimizer {
         // Consult the metric on copies, committed only once the step is built.
         let mut metric = self.metric.clone();
         let mut rng = self.metric_rng.clone();
-        let episode = self.episode();
+        let episode = self.ticket();
         if metric.should_ask(episode, &self.best_history(), &mut rng) {
             let best = self.optimizer.best().expect("the initial design is complete");
             let query = Query::new(
@@ -446,6 +532,72 @@ impl InteractiveOptimizer {
         self.metric = metric;
         self.metric_rng = rng;
         Ok(step)
+    }
+
+    /// [`next_step`](Self::next_step) for several evaluations at once: an open evaluation is
+    /// first set in flight (its value is still told with `tell`, and later asks count it as
+    /// pending; a DM's point updates the proposal now), then the next step starts. An open
+    /// query is returned again, as by `next_step`. On error the open evaluation may have been
+    /// set in flight; nothing else changes.
+    pub fn next_concurrent_step(&mut self) -> Result<Step> {
+        self.dispatch()?;
+        self.next_step()
+    }
+
+    /// Sets an open evaluation in flight (does nothing otherwise). On error nothing changes.
+    fn dispatch(&mut self) -> Result<()> {
+        let Pending::Evaluate { x, source, answer } = &self.pending else {
+            return Ok(());
+        };
+        let mut proposal = None;
+        if let Some(answer) = answer {
+            let interaction =
+                answer.query.validate(&answer.feedback)?.expect("skips are never stored");
+            let mut updated = self.proposal.clone();
+            updated.update(self.optimizer.space(), &interaction)?;
+            proposal = Some(updated);
+        }
+        let flight = InFlight { ticket: self.ticket(), x: x.clone(), source: *source };
+        if *source == Source::Dm {
+            // The optimizer did not ask the DM's point: count it as pending explicitly.
+            self.optimizer.add_pending(&flight.x)?;
+        }
+        if let Some(proposal) = proposal {
+            self.proposal = proposal; // update_proposal (eqs. 12-13) for every later ask
+        }
+        self.in_flight.push(flight);
+        self.pending = Pending::Idle;
+        Ok(())
+    }
+
+    /// Index of the evaluation in flight at `x` (within [`POINT_TOLERANCE`] of each range).
+    fn in_flight_index(&self, x: &[f64]) -> Option<usize> {
+        let space = self.optimizer.space();
+        self.in_flight.iter().position(|flight| close_to(space, x, &flight.x))
+    }
+
+    /// Gives up the evaluation of `x` (user units: the open point or one in flight) that will
+    /// never report, e.g. because its worker died: it adds no observation, later asks no
+    /// longer count it, and its ticket is not reused. A DM answer that produced it has updated
+    /// the proposal (a DM interaction is kept once given). Errors (nothing changes) if `x` is
+    /// neither open nor in flight.
+    pub fn abandon(&mut self, x: &[f64]) -> Result<()> {
+        let front = matches!(&self.pending,
+            Pending::Evaluate { x: open, .. } if close_to(self.optimizer.space(), x, open));
+        if front {
+            self.dispatch()?;
+        }
+        let Some(index) = self.in_flight_index(x) else {
+            return Err(out_of_order(
+                "abandon",
+                "the point is neither the open evaluation nor in flight (it was told or \
+                 abandoned already, or never handed out)",
+            ));
+        };
+        self.optimizer.abandon(&self.in_flight[index].x)?;
+        self.in_flight.remove(index);
+        self.abandoned += 1;
+        Ok(())
     }
 
     /// A BO step: the acquisition over candidates from the proposal (PEI) or, for the library
@@ -474,7 +626,7 @@ impl InteractiveOptimizer {
         };
         match query.validate(&feedback)? {
             None => {
-                self.skipped.push(self.episode());
+                self.skipped.push(self.ticket());
                 self.pending = Pending::Skipped;
                 Ok(None)
             }
@@ -493,12 +645,33 @@ impl InteractiveOptimizer {
     /// recorded), then, after a DM episode, updates the proposal (eqs. 12-13). Errors
     /// (nothing changes): no point open (e.g. told twice), another point, a non-finite value.
     pub fn tell(&mut self, x: &[f64], y: f64) -> Result<()> {
+        let front = matches!(&self.pending,
+            Pending::Evaluate { x: open, .. } if close_to(self.optimizer.space(), x, open));
+        if !front {
+            if let Some(index) = self.in_flight_index(x) {
+                if !y.is_finite() {
+                    return Err(ibo_core::Error::NonFiniteValue(y).into());
+                }
+                let flight = &self.in_flight[index];
+                self.optimizer.tell(&flight.x, y)?; // update_GP
+                self.sources.push(flight.source);
+                self.in_flight.remove(index);
+                return Ok(());
+            }
+        }
         let Pending::Evaluate { x: expected, source, answer } = &self.pending else {
-            return Err(out_of_order(
-                "tell",
+            let reason = if self.in_flight.is_empty() {
                 "no point is waiting for a value: call next_step() (and answer() after a query) \
-                 first; each point is told exactly once",
-            ));
+                 first; each point is told exactly once"
+                    .to_string()
+            } else {
+                format!(
+                    "x is none of the {} points in flight and no other point is open; tell the \
+                     value of exactly a point that was handed out, once",
+                    self.in_flight.len()
+                )
+            };
+            return Err(out_of_order("tell", reason));
         };
         let space = self.optimizer.space();
         if x.len() != expected.len() {

@@ -80,6 +80,12 @@ impl PyEpisode {
         self.inner.episode
     }
 
+    /// Its place in the order episodes were started (= `episode` unless several ran at once).
+    #[getter]
+    fn ticket(&self) -> usize {
+        self.inner.ticket
+    }
+
     /// The evaluated point, a numpy array of shape `(d,)`.
     #[getter]
     fn x<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
@@ -229,6 +235,33 @@ impl PyInteractiveSession {
         step_object(py, step)
     }
 
+    /// `next_step()` for several evaluations at once (several robots or workers): an open
+    /// evaluation is set in flight first (tell its value later with `tell(y, x=...)`; later
+    /// asks keep away from it), then the next step starts. An open query is returned again.
+    fn next_concurrent_step(&mut self, py: Python<'_>) -> PyResult<Py<PyAny>> {
+        let inner = &mut self.inner;
+        let step = py.detach(|| inner.next_concurrent_step()).map_err(errors::session)?;
+        step_object(py, step)
+    }
+
+    /// Gives up the evaluation of `x` (the open point or one in flight) that will never report,
+    /// e.g. its worker died. Raises `IboError` (nothing changes) if `x` is neither.
+    fn abandon(&mut self, x: &Bound<'_, PyAny>) -> PyResult<()> {
+        let x = convert::point(x, "x")?;
+        self.inner.abandon(&x).map_err(errors::session)
+    }
+
+    /// The points in flight (set going by `next_concurrent_step()`, not yet told or
+    /// abandoned), oldest first, as a list of `Evaluate` steps; the open step is not among them.
+    #[getter]
+    fn in_flight(&self, py: Python<'_>) -> PyResult<Vec<Py<PyAny>>> {
+        self.inner
+            .in_flight()
+            .iter()
+            .map(|f| step_object(py, Step::Evaluate { x: f.x.clone(), source: f.source }))
+            .collect()
+    }
+
     /// The open step (what `next_step()` would return again), or `None`.
     #[getter]
     fn open_step(&self, py: Python<'_>) -> PyResult<Option<Py<PyAny>>> {
@@ -249,8 +282,8 @@ impl PyInteractiveSession {
         x.map(|x| array1(py, &x)).transpose()
     }
 
-    /// Records the value `y` of the open point (`x`, if given, must be that point). On an
-    /// error nothing changes.
+    /// Records the value `y` of the open point, or of the point `x` if given (the open one or
+    /// one in flight). On an error nothing changes.
     #[pyo3(signature = (y, x=None))]
     fn tell(&mut self, y: f64, x: Option<&Bound<'_, PyAny>>) -> PyResult<()> {
         let x = match x {
