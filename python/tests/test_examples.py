@@ -29,3 +29,10 @@ def test_human_in_the_loop_answered_at_the_prompt():
                           input=answers, capture_output=True, text=True, timeout=300, cwd=ROOT,
                           check=True)
     assert done.stdout.count("episode ") == 2
+
+
+def test_parallel_episodes_with_a_thread_pool():
+    out = run("examples/python/parallel.py", "--workers", "3", "--budget", "30")
+    assert "after 30 episodes on 3 workers" in out
+    sources = out.split("sources ")[1].strip()
+    assert len(sources) == 30 and "d" in sources and "b" in sources

@@ -59,7 +59,8 @@ for line in sys.stdin:
     let parsed: Vec<Value> = lines.iter().map(|l| serde_json::from_str(l).unwrap()).collect();
     assert_eq!(parsed.len(), 13, "12 evaluations and the summary; stderr: {stderr}");
     for line in &parsed[..12] {
-        let x: Vec<f64> = line["x"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+        let x: Vec<f64> =
+            line["x"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
         let y = (x[0] - 0.3).powi(2) + (x[1] - 0.7).powi(2);
         assert!((line["y"].as_f64().unwrap() - y).abs() < 1e-12, "{line}");
     }
