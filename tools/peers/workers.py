@@ -4,7 +4,7 @@ The objective command (tools/peers/objective_cmd.py) evaluates a function of the
 sleeps a fixed time per evaluation (default 0.2 s), as a simulator or a robot would take. For each
 function, the same run (budget 60, seed 0, ibo's default settings) is timed with 1 and with N
 workers, one after the other on this machine; the speed-up is the ratio of the wall times. Also
-prints the largest number of evaluations the run kept in flight and whether two points coincided.
+prints whether the 60 points of the run with N workers are distinct.
 
     tools/peers/.venv/bin/python tools/peers/workers.py [--workers 4] [--sleep 0.2] [--budget 60]
 """

@@ -285,6 +285,12 @@ impl ExternalObjective {
         })
     }
 
+    /// The process id of the shell, which leads the command's process group (until the
+    /// command has been waited for).
+    pub(crate) fn group(&self) -> Option<u32> {
+        (!self.reaped).then(|| self.child.id())
+    }
+
     /// Whether [`evaluate`](Self::evaluate) can still reach the command.
     #[cfg(test)]
     fn is_usable(&self) -> bool {
@@ -532,7 +538,7 @@ impl Drop for ExternalObjective {
 
 /// Sends SIGKILL to the process group `id` (the shell leads its own group, see `spawn`, whose
 /// id is its pid; the id is not reused while any member lives).
-fn kill_group(id: u32) {
+pub(crate) fn kill_group(id: u32) {
     #[cfg(unix)]
     {
         let group = i32::try_from(id).ok().and_then(rustix::process::Pid::from_raw);

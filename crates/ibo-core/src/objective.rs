@@ -118,8 +118,8 @@ pub enum Outcome {
     /// Its worker died and the point was handed to another (or a restarted) worker: it is still
     /// being evaluated, and another completion for it follows.
     Reissued(ObjectiveError),
-    /// Its evaluation will never report (its worker died again, or cannot be restarted): the
-    /// run abandons the point and goes on.
+    /// Its evaluation will never report (it was lost twice): the run abandons the point and
+    /// goes on.
     Abandoned(ObjectiveError),
 }
 
@@ -138,7 +138,7 @@ pub struct Completion {
 
 /// J(θ) for several points at once: a pool of workers (copies of a command, several robots).
 /// Points are submitted and come back in any order; the run loop
-/// (`ibo_interactive::run_concurrent`) keeps `capacity()` of them running.
+/// (`ibo_interactive::run::run_concurrent`) keeps `capacity()` of them running.
 pub trait ConcurrentObjective {
     /// How many evaluations run at once (at least 1).
     fn capacity(&self) -> usize;

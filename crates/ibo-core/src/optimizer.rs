@@ -573,6 +573,12 @@ impl Optimizer {
         &self.pending
     }
 
+    /// Whether `x` is pending (within [`DUPLICATE_TOLERANCE`] of an asked point in the unit cube,
+    /// in every coordinate).
+    pub fn is_pending(&self, x: &[f64]) -> bool {
+        self.pending_index(x).is_some()
+    }
+
     /// Counts `x` (user units, inside the bounds) as pending although this optimizer did not
     /// ask it, e.g. a decision maker's point that is being evaluated alongside asked ones:
     /// later asks keep away from it until it is told or abandoned. On error nothing changes.

@@ -6,15 +6,18 @@
 //! `"iteration"`, so that a copy can pick its robot, GPU or simulator instance. Points go to the
 //! first idle copy; values come back in the order they finish.
 //!
-//! A copy that dies (exits, times out, answers garbage) is restarted on its next request, and
-//! the point it was evaluating is handed out once more ([`Outcome::Reissued`]); if that second
-//! attempt dies too, the point is abandoned ([`Outcome::Abandoned`]) and the run goes on. A
-//! point the command answers `{"error": ...}` for fails the run as in a sequential run
-//! ([`Outcome::Failed`]). When the copies die [`BROKEN_AFTER`] times per worker in a row with no
-//! value in between, the command is taken to be broken and [`ConcurrentObjective::wait`] fails.
-//! Values already told are never touched by any of this.
+//! A copy that dies (exits, times out, answers garbage) is restarted for its next request, and
+//! the point it was evaluating is handed out once more, to whichever copy is free first
+//! ([`Outcome::Reissued`]); if that second attempt dies too, the point is abandoned
+//! ([`Outcome::Abandoned`]) and the run goes on. A copy that dies [`RETIRE_AFTER`] times in a
+//! row without a value, or cannot be restarted, is retired: it takes no more points. When every
+//! copy is retired the command is taken to be broken and [`ConcurrentObjective::wait`] fails.
+//! A point the command answers `{"error": ...}` for fails the run as in a sequential run
+//! ([`Outcome::Failed`]). Values already told are never touched by any of this. Dropping the
+//! workers without [`ConcurrentObjective::finish`] (a run that ended with an error) kills every
+//! copy's process group.
 
-use crate::external::{ExternalError, ExternalObjective};
+use crate::external::{kill_group, ExternalError, ExternalObjective};
 use crate::objective::{Completion, ConcurrentObjective, EvalContext, ObjectiveError, Outcome};
 use serde_json::{Map, Value};
 use std::sync::mpsc::{self, Receiver, Sender};
@@ -22,10 +25,9 @@ use std::sync::{Arc, Mutex};
 use std::thread::{self, JoinHandle};
 use std::time::{Duration, Instant};
 
-/// Deaths per worker in a row, without a value in between, after which the command counts as
-/// broken (a command that cannot start dies at every request; a robot that crashes once is
-/// restarted).
-pub const BROKEN_AFTER: usize = 2;
+/// Deaths of one copy in a row, without a value in between, after which it is retired (a
+/// command that cannot run dies at every request; a robot that crashes once is restarted).
+pub const RETIRE_AFTER: usize = 2;
 
 /// How often a point is handed out before it is abandoned: once, and once more after its
 /// worker died.
@@ -43,7 +45,12 @@ struct Done {
     job: Job,
     result: Result<f64, ExternalError>,
     seconds: f64,
+    /// The copy died once too often (or cannot be restarted) and takes no more points.
+    retired: bool,
 }
+
+/// The process groups of the running copies, one slot per worker, for killing them on drop.
+type Groups = Arc<Mutex<Vec<Option<u32>>>>;
 
 /// `N` copies of an objective command (see the [module docs](self)).
 pub struct CommandWorkers {
@@ -51,11 +58,12 @@ pub struct CommandWorkers {
     jobs: Option<Sender<Job>>,
     done: Receiver<Done>,
     threads: Vec<JoinHandle<Result<(), ExternalError>>>,
+    groups: Groups,
     /// Points submitted (or re-issued) that have not come back as a value, a failure or
     /// abandoned.
     outstanding: usize,
-    /// Deaths since the last value.
-    deaths_in_a_row: usize,
+    /// Copies not retired.
+    alive: usize,
     restarts: usize,
 }
 
@@ -76,6 +84,7 @@ impl CommandWorkers {
         for _ in 0..workers {
             copies.push(ExternalObjective::spawn(command, timeout)?);
         }
+        let groups: Groups = Arc::new(Mutex::new(copies.iter().map(|c| c.group()).collect()));
         let (jobs, queue) = mpsc::channel::<Job>();
         let queue = Arc::new(Mutex::new(queue));
         let (sender, done) = mpsc::channel();
@@ -86,6 +95,8 @@ impl CommandWorkers {
                 command: command.to_string(),
                 timeout,
                 copy: Some(copy),
+                deaths_in_a_row: 0,
+                groups: Arc::clone(&groups),
                 queue: Arc::clone(&queue),
                 done: sender.clone(),
             };
@@ -102,13 +113,14 @@ impl CommandWorkers {
             jobs: Some(jobs),
             done,
             threads,
+            groups,
             outstanding: 0,
-            deaths_in_a_row: 0,
+            alive: workers,
             restarts: 0,
         })
     }
 
-    /// How many times a copy died and was restarted (or is to be, at its next request).
+    /// How many times a copy died (each is restarted for its next request unless retired).
     pub fn restarts(&self) -> usize {
         self.restarts
     }
@@ -136,26 +148,20 @@ impl ConcurrentObjective for CommandWorkers {
         if self.outstanding == 0 {
             return Err(ObjectiveError::fatal("wait() was called with nothing submitted"));
         }
-        let Done { job, result, seconds } =
+        let Done { job, result, seconds, retired } =
             self.done.recv().map_err(|_| ObjectiveError::fatal("every worker thread has ended"))?;
+        if retired {
+            self.alive -= 1;
+        }
         let outcome = match result {
-            Ok(y) => {
-                self.deaths_in_a_row = 0;
-                Outcome::Value(y)
-            }
-            Err(ExternalError::Start(message)) => {
-                return Err(ObjectiveError::fatal(ExternalError::Start(format!(
-                    "a worker could not be restarted: {message}"
-                ))))
-            }
+            Ok(y) => Outcome::Value(y),
             Err(error) if !error.ends_objective() => Outcome::Failed(ObjectiveError::point(error)),
             Err(error) => {
                 self.restarts += 1;
-                self.deaths_in_a_row += 1;
-                if self.deaths_in_a_row >= BROKEN_AFTER * self.workers {
+                if self.alive == 0 {
                     self.outstanding -= 1;
                     return Err(ObjectiveError::fatal(Broken {
-                        deaths: self.deaths_in_a_row,
+                        workers: self.workers,
                         last: error,
                     }));
                 }
@@ -163,13 +169,8 @@ impl ConcurrentObjective for CommandWorkers {
                     let again =
                         Job { x: job.x.clone(), context: job.context, attempt: job.attempt + 1 };
                     self.send(again)?;
-                    let completion = Completion {
-                        x: job.x,
-                        context: job.context,
-                        outcome: Outcome::Reissued(ObjectiveError::fatal(error)),
-                        seconds,
-                    };
-                    return Ok(completion);
+                    let outcome = Outcome::Reissued(ObjectiveError::fatal(error));
+                    return Ok(Completion { x: job.x, context: job.context, outcome, seconds });
                 }
                 Outcome::Abandoned(ObjectiveError::fatal(error))
             }
@@ -203,17 +204,24 @@ impl ConcurrentObjective for CommandWorkers {
 }
 
 impl Drop for CommandWorkers {
-    /// Closes the queue: each copy finishes its request (or times out) and is closed by its
-    /// thread, which is not waited for.
+    /// Closes the queue and kills every running copy's process group (after `finish` none is
+    /// left running); the worker threads then end by themselves.
     fn drop(&mut self) {
         self.jobs = None;
+        let groups = match self.groups.lock() {
+            Ok(groups) => groups.clone(),
+            Err(poisoned) => poisoned.into_inner().clone(),
+        };
+        for group in groups.into_iter().flatten() {
+            kill_group(group);
+        }
     }
 }
 
-/// The copies kept dying with no value in between.
+/// Every copy was retired.
 #[derive(Debug)]
 struct Broken {
-    deaths: usize,
+    workers: usize,
     last: ExternalError,
 }
 
@@ -221,9 +229,9 @@ impl std::fmt::Display for Broken {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
-            "the copies of the objective command died {} times in a row without answering a \
-             value, so the command looks broken; the last death: {}",
-            self.deaths, self.last
+            "all {} copies of the objective command died {RETIRE_AFTER} times in a row without \
+             answering a value, so the command looks broken; the last death: {}",
+            self.workers, self.last
         )
     }
 }
@@ -237,12 +245,14 @@ struct Worker {
     timeout: Duration,
     /// `None` after it died, until its next request restarts it.
     copy: Option<ExternalObjective>,
+    deaths_in_a_row: usize,
+    groups: Groups,
     queue: Arc<Mutex<Receiver<Job>>>,
     done: Sender<Done>,
 }
 
 impl Worker {
-    /// Takes requests until the queue closes, then closes its copy.
+    /// Takes requests until the queue closes or the copy is retired, then closes its copy.
     fn run(mut self) -> Result<(), ExternalError> {
         loop {
             let job = match self.queue.lock() {
@@ -252,28 +262,45 @@ impl Worker {
             let Ok(job) = job else { break };
             let started = Instant::now();
             let result = self.evaluate(&job);
-            let done = Done { job, result, seconds: started.elapsed().as_secs_f64() };
-            if self.done.send(done).is_err() {
+            match &result {
+                Err(error) if error.ends_objective() => self.deaths_in_a_row += 1,
+                _ => self.deaths_in_a_row = 0,
+            }
+            let retired = self.deaths_in_a_row >= RETIRE_AFTER;
+            let done = Done { job, result, seconds: started.elapsed().as_secs_f64(), retired };
+            if self.done.send(done).is_err() || retired {
                 break;
             }
         }
-        match self.copy.take() {
+        let closed = match self.copy.take() {
             Some(copy) => copy.close(),
             None => Ok(()),
+        };
+        self.register(None);
+        closed
+    }
+
+    /// Records the running copy's process group (or none).
+    fn register(&self, group: Option<u32>) {
+        if let Ok(mut groups) = self.groups.lock() {
+            groups[self.index] = group;
         }
     }
 
     fn evaluate(&mut self, job: &Job) -> Result<f64, ExternalError> {
-        let copy = match &mut self.copy {
-            Some(copy) => copy,
-            None => self.copy.insert(ExternalObjective::spawn(&self.command, self.timeout)?),
-        };
+        if self.copy.is_none() {
+            let copy = ExternalObjective::spawn(&self.command, self.timeout)?;
+            self.register(copy.group());
+            self.copy = Some(copy);
+        }
+        let copy = self.copy.as_mut().expect("started above");
         let mut extra = Map::new();
         extra.insert("iteration".into(), Value::from(job.context.episode + 1));
         extra.insert("worker".into(), Value::from(self.index));
         let result = copy.evaluate(&job.x, &extra);
         if matches!(&result, Err(error) if error.ends_objective()) {
             self.copy = None; // it has been stopped; the next request starts a new copy
+            self.register(None);
         }
         result
     }
@@ -310,7 +337,7 @@ mod tests {
     }
 
     /// A command that dies at every request: its point is re-issued once, and with one worker
-    /// the second death in a row marks the command broken.
+    /// its second death in a row retires the only copy: the command is broken.
     #[test]
     fn a_command_that_always_dies_is_broken() {
         let mut workers = CommandWorkers::spawn("exit 3", 1, Duration::from_secs(5)).unwrap();
@@ -324,7 +351,7 @@ mod tests {
     }
 
     /// A point that kills its copy twice is abandoned; the other point's value comes back and
-    /// the workers go on evaluating.
+    /// the workers go on evaluating (a copy that answers in between is not retired).
     #[test]
     fn a_point_that_kills_its_copy_twice_is_abandoned() {
         let command = r#"while read -r line; do
@@ -352,5 +379,66 @@ mod tests {
         assert!(matches!(workers.wait().unwrap().outcome, Outcome::Value(_)));
         assert_eq!(workers.restarts(), 2);
         workers.finish().unwrap();
+    }
+
+    /// A copy that dies at every request (worker 2) is retired after its second death; the
+    /// others carry on, at most one point is abandoned, and the command is not "broken".
+    #[test]
+    fn a_copy_that_always_dies_is_retired() {
+        let command = r#"while read -r line; do
+            case "$line" in *'"worker":2'*) exit 1;; esac; sleep 0.02; echo '{"y": 2.5}'; done"#;
+        let mut workers = CommandWorkers::spawn(command, 3, Duration::from_secs(5)).unwrap();
+        let (mut values, mut abandoned) = (0, 0);
+        // Three at a time, 30 in all: worker 2 takes points until it is retired.
+        for round in 0..10 {
+            for i in 0..3 {
+                workers.submit(&[i as f64 / 10.0], &context(3 * round + i)).unwrap();
+            }
+            let mut finished = 0;
+            while finished < 3 {
+                match workers.wait().unwrap().outcome {
+                    Outcome::Value(_) => values += 1,
+                    Outcome::Abandoned(_) => abandoned += 1,
+                    Outcome::Reissued(_) => continue,
+                    Outcome::Failed(error) => panic!("{error}"),
+                }
+                finished += 1;
+            }
+        }
+        assert_eq!(values + abandoned, 30);
+        assert!(abandoned <= 1, "{abandoned} abandoned");
+        assert_eq!(workers.restarts(), 2, "worker 2 died twice, then took no more points");
+        workers.finish().unwrap();
+    }
+
+    /// Dropped mid-evaluation (a run that ended with an error), the workers kill their copies'
+    /// process groups: nothing is left running.
+    #[test]
+    fn dropping_the_workers_kills_the_copies() {
+        let dir = std::env::temp_dir().join(format!("ibo-workers-drop-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let command =
+            format!("echo $$ > {}/pid-$$; while read -r line; do sleep 30; done", dir.display());
+        let mut workers = CommandWorkers::spawn(&command, 2, Duration::from_secs(60)).unwrap();
+        workers.submit(&[0.1], &context(0)).unwrap();
+        workers.submit(&[0.2], &context(1)).unwrap();
+        std::thread::sleep(Duration::from_millis(300));
+        let pids: Vec<i32> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| std::fs::read_to_string(e.unwrap().path()).unwrap().trim().parse().unwrap())
+            .collect();
+        assert_eq!(pids.len(), 2);
+        let alive = |pid: i32| {
+            rustix::process::Pid::from_raw(pid)
+                .is_some_and(|pid| rustix::process::test_kill_process(pid).is_ok())
+        };
+        assert!(pids.iter().all(|&pid| alive(pid)));
+        drop(workers);
+        let deadline = Instant::now() + Duration::from_secs(5);
+        while pids.iter().any(|&pid| alive(pid)) && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        assert!(!pids.iter().any(|&pid| alive(pid)), "a copy outlived the workers");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -334,6 +334,7 @@ pub fn session_config(
 /// Forwards each finished episode of one run as an [`EpisodeRecord`].
 struct Forward<'a> {
     condition: &'a Condition,
+    in_flight: usize,
     run: usize,
     started: Instant,
     send: &'a mut dyn FnMut(EpisodeRecord) -> bool,
@@ -358,7 +359,12 @@ impl Observer for Forward<'_> {
             parameters: episode.x.clone(),
             episode_return: episode.y,
             best_so_far: episode.best_y,
-            seconds: self.started.elapsed().as_secs_f64(),
+            // With episodes in flight, the last start is not this episode's.
+            seconds: if self.in_flight > 1 {
+                episode.ask_seconds + episode.evaluation_seconds
+            } else {
+                self.started.elapsed().as_secs_f64()
+            },
         };
         Ok(if (self.send)(record) { Flow::Continue(()) } else { Flow::Break(()) })
     }
@@ -396,7 +402,8 @@ pub fn run_one(
     } else {
         Box::new(NoDecisionMaker)
     };
-    let mut forward = Forward { condition, run, started: Instant::now(), send };
+    let mut forward =
+        Forward { condition, in_flight: experiment.in_flight, run, started: Instant::now(), send };
     // q episodes at once come back in the order started (InOrder), so runs stay reproducible.
     let mut in_order = ibo_core::InOrder::new(objective, experiment.in_flight);
     let summary = ibo_interactive::run::run_concurrent(

@@ -61,7 +61,9 @@ pub type Flow = ControlFlow<()>;
 /// Returning `Flow::Break(())` stops the run after the stage (the session keeps what it has);
 /// an error ends it with [`RunError::Observer`].
 pub trait Observer {
-    /// An episode is about to start (no step of it is open yet, or one was restored open).
+    /// An episode is about to start (no step of it is open yet, or one was restored open;
+    /// other episodes may be running in a concurrent run). Not called by
+    /// [`run_episode`].
     fn starting(&mut self, _session: &InteractiveOptimizer) -> Result<Flow, ObserverError> {
         Ok(Flow::Continue(()))
     }
@@ -198,7 +200,7 @@ pub fn run(
     observers: &mut [&mut dyn Observer],
 ) -> Result<RunSummary, RunError> {
     let mut one = InOrder::new(objective, 1);
-    drive(session, &mut one, dm, budget, observers, &mut None)
+    drive(session, &mut one, dm, budget, observers, Hooks::All, &mut None)
 }
 
 /// [`run`] with up to `objective.capacity()` evaluations at once (see the [module docs](self)).
@@ -210,7 +212,7 @@ pub fn run_concurrent(
     budget: usize,
     observers: &mut [&mut dyn Observer],
 ) -> Result<RunSummary, RunError> {
-    drive(session, objective, dm, budget, observers, &mut None)
+    drive(session, objective, dm, budget, observers, Hooks::All, &mut None)
 }
 
 /// One episode of Algorithm 1. Returns `None` when the DM stopped with the query open.
@@ -220,6 +222,9 @@ pub fn run_concurrent(
 ///    given back to the DM ([`DecisionMaker::refused`]), which may answer again. A skip runs
 ///    this episode's BO step.
 /// 3. The objective's value at the point, with the episode's [`EvalContext`], then `tell`.
+///
+/// Observers' `starting` is not called. A session restored with points in flight has them
+/// evaluated too, before its next episode.
 pub fn run_episode(
     session: &mut InteractiveOptimizer,
     objective: &mut dyn Objective,
@@ -229,7 +234,7 @@ pub fn run_episode(
     let mut one = InOrder::new(objective, 1);
     let mut last = None;
     let budget = session.episode() + 1;
-    drive(session, &mut one, dm, budget, observers, &mut last)?;
+    drive(session, &mut one, dm, budget, observers, Hooks::NoStarting, &mut last)?;
     Ok(last)
 }
 
@@ -240,6 +245,14 @@ struct Started {
     ask_seconds: f64,
 }
 
+/// Which observer hooks [`drive`] calls.
+#[derive(Clone, Copy, PartialEq)]
+enum Hooks {
+    All,
+    /// All but `starting` ([`run_episode`]).
+    NoStarting,
+}
+
 /// The loop of [`run`] and [`run_concurrent`]; `last` receives the last episode told.
 fn drive(
     session: &mut InteractiveOptimizer,
@@ -247,6 +260,7 @@ fn drive(
     dm: &mut dyn DecisionMaker,
     budget: usize,
     observers: &mut [&mut dyn Observer],
+    hooks: Hooks,
     last: &mut Option<Episode>,
 ) -> Result<RunSummary, RunError> {
     let capacity = objective.capacity().max(1);
@@ -269,8 +283,13 @@ fn drive(
     let (mut episodes, mut stopping) = (0, false);
     loop {
         while !stopping && running.len() < capacity && session.episode() + running.len() < budget {
-            for observer in observers.iter_mut() {
-                stopping |= observed("observer", observer.starting(session))?.is_break();
+            if hooks == Hooks::All {
+                for observer in observers.iter_mut() {
+                    if observed("observer", observer.starting(session))?.is_break() {
+                        stopping = true;
+                        break;
+                    }
+                }
             }
             if stopping {
                 break;
@@ -309,7 +328,7 @@ fn drive(
             }
             Outcome::Abandoned(error) => {
                 running.remove(&ticket);
-                session.abandon(&done.x)?;
+                session.abandon_ticket(ticket)?;
                 for observer in observers.iter_mut() {
                     observed("lost", observer.lost(session, &done.x, &error, false))?;
                 }
@@ -332,7 +351,7 @@ fn drive(
                 )),
             });
         };
-        session.tell(&done.x, y)?;
+        session.tell_ticket(ticket, y)?;
         let best_y = session.optimizer().best().map_or(y, |best| best.y);
         let Started { source, feedback, ask_seconds } = started;
         let episode = Episode {

@@ -137,12 +137,13 @@ pub enum Step {
 
 /// One completed episode, as the run loop reports it ([`crate::run`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(from = "EpisodeState")]
 pub struct Episode {
     /// 0-based episode index: its place among the told episodes.
     pub episode: usize,
     /// Its ticket ([`InteractiveOptimizer::ticket`]): its place in the order episodes were
-    /// started. Equal to `episode` in a sequential run.
-    #[serde(default)]
+    /// started. Equal to `episode` in a sequential run (and read as `episode` from episodes
+    /// stored before tickets existed).
     pub ticket: usize,
     /// The evaluated point (length `d`, user units).
     pub x: Vec<f64>,
@@ -161,6 +162,39 @@ pub struct Episode {
     pub ask_seconds: f64,
     /// Seconds the objective took.
     pub evaluation_seconds: f64,
+}
+
+/// Serialized form of [`Episode`] as read: `ticket` may be missing.
+#[derive(Deserialize)]
+struct EpisodeState {
+    episode: usize,
+    #[serde(default)]
+    ticket: Option<usize>,
+    x: Vec<f64>,
+    y: f64,
+    best_y: f64,
+    source: Source,
+    feedback: Option<Feedback>,
+    seed: u64,
+    ask_seconds: f64,
+    evaluation_seconds: f64,
+}
+
+impl From<EpisodeState> for Episode {
+    fn from(s: EpisodeState) -> Self {
+        Self {
+            episode: s.episode,
+            ticket: s.ticket.unwrap_or(s.episode),
+            x: s.x,
+            y: s.y,
+            best_y: s.best_y,
+            source: s.source,
+            feedback: s.feedback,
+            seed: s.seed,
+            ask_seconds: s.ask_seconds,
+            evaluation_seconds: s.evaluation_seconds,
+        }
+    }
 }
 
 /// Where the acquisition's candidates come from after the initial design.
@@ -350,6 +384,17 @@ impl TryFrom<SessionState> for InteractiveOptimizer {
                          started); the saved session is corrupt, restore an intact copy",
                         flight.ticket
                     ),
+                ));
+            }
+        }
+        // (An open point is not checked: sessions saved before the optimizer kept pending
+        // points have none; `dispatch` counts it when it goes in flight.)
+        for x in s.in_flight.iter().map(|f| &f.x) {
+            if !s.optimizer.is_pending(x) {
+                return Err(invalid(
+                    "in_flight",
+                    "a point in flight is not pending in the optimizer; the saved session is \
+                     corrupt, restore an intact copy",
                 ));
             }
         }
@@ -558,8 +603,9 @@ impl InteractiveOptimizer {
             proposal = Some(updated);
         }
         let flight = InFlight { ticket: self.ticket(), x: x.clone(), source: *source };
-        if *source == Source::Dm {
-            // The optimizer did not ask the DM's point: count it as pending explicitly.
+        if *source == Source::Dm || !self.optimizer.is_pending(&flight.x) {
+            // The optimizer did not ask the DM's point (nor kept an open point saved before it
+            // kept pending points): count it as pending explicitly.
             self.optimizer.add_pending(&flight.x)?;
         }
         if let Some(proposal) = proposal {
@@ -576,28 +622,84 @@ impl InteractiveOptimizer {
         self.in_flight.iter().position(|flight| close_to(space, x, &flight.x))
     }
 
-    /// Gives up the evaluation of `x` (user units: the open point or one in flight) that will
-    /// never report, e.g. because its worker died: it adds no observation, later asks no
-    /// longer count it, and its ticket is not reused. A DM answer that produced it has updated
-    /// the proposal (a DM interaction is kept once given). Errors (nothing changes) if `x` is
-    /// neither open nor in flight.
-    pub fn abandon(&mut self, x: &[f64]) -> Result<()> {
+    /// The ticket of the evaluation at `x` (within [`POINT_TOLERANCE`] of each range): the
+    /// open point first, then the oldest in flight.
+    fn ticket_of(&self, x: &[f64]) -> Option<usize> {
         let front = matches!(&self.pending,
             Pending::Evaluate { x: open, .. } if close_to(self.optimizer.space(), x, open));
         if front {
-            self.dispatch()?;
+            return Some(self.ticket());
         }
-        let Some(index) = self.in_flight_index(x) else {
-            return Err(out_of_order(
+        self.in_flight_index(x).map(|index| self.in_flight[index].ticket)
+    }
+
+    /// Gives up the evaluation of `x` (user units: the open point or one in flight) that will
+    /// never report, e.g. because its worker died: [`abandon_ticket`](Self::abandon_ticket)
+    /// of its ticket (the open point's if `x` is both).
+    pub fn abandon(&mut self, x: &[f64]) -> Result<()> {
+        match self.ticket_of(x) {
+            Some(ticket) => self.abandon_ticket(ticket),
+            None => Err(out_of_order(
                 "abandon",
                 "the point is neither the open evaluation nor in flight (it was told or \
                  abandoned already, or never handed out)",
+            )),
+        }
+    }
+
+    /// Gives up the evaluation with `ticket` (the open one or one in flight): it adds no
+    /// observation, later asks no longer count it, and its ticket is not reused. A DM answer
+    /// that produced it has updated the proposal (a DM interaction is kept once given).
+    /// Errors if no such evaluation is open or in flight; nothing changes then.
+    pub fn abandon_ticket(&mut self, ticket: usize) -> Result<()> {
+        let open = matches!(self.pending, Pending::Evaluate { .. }) && ticket == self.ticket();
+        if !open && !self.in_flight.iter().any(|f| f.ticket == ticket) {
+            return Err(out_of_order(
+                "abandon",
+                format!(
+                    "episode {ticket} (ticket) is neither the open evaluation nor in flight (it \
+                     was told or abandoned already, or never handed out)"
+                ),
             ));
-        };
+        }
+        if open {
+            self.dispatch()?;
+        }
+        let index = self.in_flight.iter().position(|f| f.ticket == ticket).expect("checked");
         self.optimizer.abandon(&self.in_flight[index].x)?;
         self.in_flight.remove(index);
         self.abandoned += 1;
         Ok(())
+    }
+
+    /// Records `y` for the evaluation with `ticket`: the open one or one in flight. A front end
+    /// that keeps track of its evaluations by ticket (a pool of workers, where two points may
+    /// coincide) calls this; [`tell`](Self::tell) matches by point. Errors (nothing changes): no
+    /// such evaluation, a non-finite value.
+    pub fn tell_ticket(&mut self, ticket: usize, y: f64) -> Result<()> {
+        if let Some(index) = self.in_flight.iter().position(|f| f.ticket == ticket) {
+            if !y.is_finite() {
+                return Err(ibo_core::Error::NonFiniteValue(y).into());
+            }
+            let InFlight { x, source, .. } = self.in_flight[index].clone();
+            self.optimizer.tell(&x, y)?; // update_GP
+            self.sources.push(source);
+            self.in_flight.remove(index);
+            return Ok(());
+        }
+        match &self.pending {
+            Pending::Evaluate { x, .. } if ticket == self.ticket() => {
+                let x = x.clone();
+                self.tell_open(&x, y)
+            }
+            _ => Err(out_of_order(
+                "tell",
+                format!(
+                    "episode {ticket} (ticket) is neither the open evaluation nor in flight: \
+                     each point is told exactly once"
+                ),
+            )),
+        }
     }
 
     /// A BO step: the acquisition over candidates from the proposal (PEI) or, for the library
@@ -642,23 +744,23 @@ impl InteractiveOptimizer {
 
     /// Records the value `y` (finite, objective's sign) of the open point `x` (user units, the
     /// point handed out within [`POINT_TOLERANCE`] of each range; the handed-out point is
-    /// recorded), then, after a DM episode, updates the proposal (eqs. 12-13). Errors
-    /// (nothing changes): no point open (e.g. told twice), another point, a non-finite value.
+    /// recorded), then, after a DM episode, updates the proposal (eqs. 12-13). `x` may also be
+    /// a point in flight (the open point first if both; [`tell_ticket`](Self::tell_ticket)
+    /// tells by ticket). Errors (nothing changes): no point open (e.g. told twice), another
+    /// point, a non-finite value.
     pub fn tell(&mut self, x: &[f64], y: f64) -> Result<()> {
         let front = matches!(&self.pending,
             Pending::Evaluate { x: open, .. } if close_to(self.optimizer.space(), x, open));
         if !front {
             if let Some(index) = self.in_flight_index(x) {
-                if !y.is_finite() {
-                    return Err(ibo_core::Error::NonFiniteValue(y).into());
-                }
-                let flight = &self.in_flight[index];
-                self.optimizer.tell(&flight.x, y)?; // update_GP
-                self.sources.push(flight.source);
-                self.in_flight.remove(index);
-                return Ok(());
+                return self.tell_ticket(self.in_flight[index].ticket, y);
             }
         }
+        self.tell_open(x, y)
+    }
+
+    /// [`tell`](Self::tell) for the open point.
+    fn tell_open(&mut self, x: &[f64], y: f64) -> Result<()> {
         let Pending::Evaluate { x: expected, source, answer } = &self.pending else {
             let reason = if self.in_flight.is_empty() {
                 "no point is waiting for a value: call next_step() (and answer() after a query) \
@@ -704,7 +806,17 @@ impl InteractiveOptimizer {
             proposal.update(space, &interaction)?;
         }
         let (x, source) = (expected.clone(), *source);
-        self.optimizer.tell(&x, y)?; // update_GP
+        if source == Source::Dm {
+            // The optimizer did not ask the DM's point; counted as pending for the moment, its
+            // tell cannot take the pending entry of a point in flight at the same place.
+            self.optimizer.add_pending(&x)?;
+        }
+        if let Err(error) = self.optimizer.tell(&x, y) {
+            if source == Source::Dm {
+                let _ = self.optimizer.abandon(&x);
+            }
+            return Err(error.into());
+        } // update_GP
         self.proposal = proposal; // update_proposal (eqs. 12-13), after the GP as in Alg. 1
         self.sources.push(source);
         self.pending = Pending::Idle;

@@ -125,6 +125,41 @@ fn abandoned_points_and_the_saved_state() {
     state["in_flight"] = serde_json::json!([{ "ticket": 9, "x": b, "source": "bo" }]);
     let error = serde_json::from_value::<InteractiveOptimizer>(state).unwrap_err().to_string();
     assert!(error.contains("never issued"), "{error}");
+    // ... and so is a point in flight that the optimizer does not count as pending.
+    let mut state: serde_json::Value = serde_json::to_value(&session).unwrap();
+    state["in_flight"] = serde_json::json!([{ "ticket": 1, "x": b, "source": "bo" }]);
+    let error = serde_json::from_value::<InteractiveOptimizer>(state).unwrap_err().to_string();
+    assert!(error.contains("not pending"), "{error}");
+}
+
+/// Two evaluations of the same point (a preference answer is evaluated at x_best, twice in a
+/// row with every-1 queries): told and abandoned by ticket, the optimizer's pending list stays
+/// in step (telling the open one must not take the pending entry of the one in flight).
+#[test]
+fn coinciding_points_are_told_and_abandoned_by_ticket() {
+    let mut session = InteractiveOptimizer::new(config(Mode::Preference, 1)).unwrap();
+    let mut dm = dm();
+    for _ in 0..4 {
+        session.run_episode(f, &mut dm).unwrap();
+    }
+    let preferred = Feedback::Preference { preferred: vec![true, false, false] };
+    assert!(matches!(session.next_step().unwrap(), Step::Query(_)));
+    let first = session.answer(preferred.clone()).unwrap().unwrap();
+    let first_ticket = session.ticket();
+    assert!(matches!(session.next_concurrent_step().unwrap(), Step::Query(_)), "every 1 asks");
+    let second = session.answer(preferred).unwrap().unwrap();
+    assert_eq!(first, second, "both at x_best");
+    let second_ticket = session.ticket();
+    assert_ne!(first_ticket, second_ticket);
+    session.tell_ticket(second_ticket, f(&second)).unwrap();
+    assert_eq!(session.optimizer().pending().len(), 1, "the one in flight is still pending");
+    session.abandon_ticket(first_ticket).unwrap();
+    assert!(session.optimizer().pending().is_empty());
+    assert!(session.in_flight().is_empty());
+    assert!(session.abandon_ticket(first_ticket).is_err(), "abandoned once");
+    assert!(session.tell_ticket(second_ticket, 1.0).is_err(), "told once");
+    assert_eq!(session.episode(), 5);
+    assert_eq!(session.abandoned(), 1);
 }
 
 /// Answers last in, first out; `abandon_ticket` is lost once (re-issued) and then abandoned.
