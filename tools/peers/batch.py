@@ -28,55 +28,58 @@ import run  # noqa: E402
 import suite  # noqa: E402
 
 
+class Run:
+    """One run from the shared design: the optimizer, the noisy objective, and the regret after
+    each evaluation and the smallest distance between points in flight at once, as recorded."""
+
+    def __init__(self, f, seed, fantasy):
+        import ibo
+        self.f, self.objective = f, suite.Objective(f, seed)
+        self.opt = ibo.Optimizer(f.bounds(), direction="minimize", seed=seed,
+                                 initial_points=suite.INITIAL_POINTS, pending_fantasy=fantasy)
+        self.lo, self.hi = np.asarray(f.lower), np.asarray(f.upper)
+        self.regret, self.closest = [], np.inf
+        for x in run.design(f, seed):
+            self.tell(x)
+
+    def tell(self, x):
+        self.opt.tell(x, self.objective(x))
+        self.regret.append(self.f.value(np.asarray(self.opt.best[0])) - self.f.minimum)
+
+    def apart(self, a, b):
+        unit = lambda p: (p - self.lo) / (self.hi - self.lo)  # noqa: E731
+        self.closest = min(self.closest, float(np.linalg.norm(unit(a) - unit(b))))
+
+
 def one(f, seed, q, fantasy):
-    import ibo
-    objective = suite.Objective(f, seed)
-    opt = ibo.Optimizer(f.bounds(), direction="minimize", seed=seed, initial_points=suite.INITIAL_POINTS,
-                        pending_fantasy=fantasy)
+    r = Run(f, seed, fantasy)
     order = np.random.default_rng(seed)
-    lo, hi = np.asarray(f.lower), np.asarray(f.upper)
-    regret, closest = [], np.inf
-    for x in run.design(f, seed):
-        opt.tell(x, objective(x))
-        regret.append(f.value(np.asarray(opt.best[0])) - f.minimum)
-    while len(opt) < max(suite.BUDGETS):
-        batch = opt.ask_batch(min(q, max(suite.BUDGETS) - len(opt)))
-        unit = (batch - lo) / (hi - lo)
-        for i in range(len(unit)):
-            for j in range(i + 1, len(unit)):
-                closest = min(closest, float(np.linalg.norm(unit[i] - unit[j])))
+    while len(r.opt) < max(suite.BUDGETS):
+        batch = r.opt.ask_batch(min(q, max(suite.BUDGETS) - len(r.opt)))
+        for i in range(len(batch)):
+            for j in range(i + 1, len(batch)):
+                r.apart(batch[i], batch[j])
         for i in order.permutation(len(batch)):
-            opt.tell(batch[i], objective(batch[i]))
-            regret.append(f.value(np.asarray(opt.best[0])) - f.minimum)
-    return regret, closest
+            r.tell(batch[i])
+    return r.regret, r.closest
 
 
 def one_async(f, seed, q, fantasy):
-    import ibo
-    objective = suite.Objective(f, seed)
-    opt = ibo.Optimizer(f.bounds(), direction="minimize", seed=seed, initial_points=suite.INITIAL_POINTS,
-                        pending_fantasy=fantasy)
+    r = Run(f, seed, fantasy)
     durations = np.random.default_rng(seed)
-    lo, hi = np.asarray(f.lower), np.asarray(f.upper)
-    regret, closest = [], np.inf
-    for x in run.design(f, seed):
-        opt.tell(x, objective(x))
-        regret.append(f.value(np.asarray(opt.best[0])) - f.minimum)
     budget = max(suite.BUDGETS)
     running = []  # (finish time, point)
     now = 0.0
-    while len(opt) < budget:
-        while len(running) < q and len(opt) + len(running) < budget:
-            x = opt.ask()
-            unit = (x - lo) / (hi - lo)
+    while len(r.opt) < budget:
+        while len(running) < q and len(r.opt) + len(running) < budget:
+            x = r.opt.ask()
             for _, other in running:
-                closest = min(closest, float(np.linalg.norm(unit - (other - lo) / (hi - lo))))
+                r.apart(x, other)
             running.append((now + durations.uniform(0.5, 1.5), x))
         running.sort(key=lambda item: item[0])
         now, x = running.pop(0)
-        opt.tell(x, objective(x))
-        regret.append(f.value(np.asarray(opt.best[0])) - f.minimum)
-    return regret, closest
+        r.tell(x)
+    return r.regret, r.closest
 
 
 def main():

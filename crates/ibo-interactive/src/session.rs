@@ -603,9 +603,8 @@ impl InteractiveOptimizer {
             proposal = Some(updated);
         }
         let flight = InFlight { ticket: self.ticket(), x: x.clone(), source: *source };
-        if *source == Source::Dm || !self.optimizer.is_pending(&flight.x) {
-            // The optimizer did not ask the DM's point (nor kept an open point saved before it
-            // kept pending points): count it as pending explicitly.
+        if !self.optimizer.is_pending(&flight.x) {
+            // An open point saved before the optimizer kept pending points.
             self.optimizer.add_pending(&flight.x)?;
         }
         if let Some(proposal) = proposal {
@@ -734,6 +733,8 @@ impl InteractiveOptimizer {
             }
             Some(interaction) => {
                 let x = interaction.x_user().to_vec();
+                // Handed out like an asked point, it is pending until told or abandoned.
+                self.optimizer.add_pending(&x)?;
                 let answer = Answer { query: query.clone(), feedback };
                 self.pending =
                     Pending::Evaluate { x: x.clone(), source: Source::Dm, answer: Some(answer) };
@@ -806,17 +807,7 @@ impl InteractiveOptimizer {
             proposal.update(space, &interaction)?;
         }
         let (x, source) = (expected.clone(), *source);
-        if source == Source::Dm {
-            // The optimizer did not ask the DM's point; counted as pending for the moment, its
-            // tell cannot take the pending entry of a point in flight at the same place.
-            self.optimizer.add_pending(&x)?;
-        }
-        if let Err(error) = self.optimizer.tell(&x, y) {
-            if source == Source::Dm {
-                let _ = self.optimizer.abandon(&x);
-            }
-            return Err(error.into());
-        } // update_GP
+        self.optimizer.tell(&x, y)?; // update_GP
         self.proposal = proposal; // update_proposal (eqs. 12-13), after the GP as in Alg. 1
         self.sources.push(source);
         self.pending = Pending::Idle;
