@@ -739,10 +739,8 @@ impl Optimizer {
         let acquisition = self.config.acquisition.for_polishing();
         // The incumbent f(x*) of eqs. 5-6: the best posterior mean at an observed point. With
         // noiseless observations that is the best observed (standardized) value; with noise it
-        // is not one lucky draw. Only told points count: a pending point's fantasy (the first
-        // `model.n` training points are the told ones) is not an observation.
-        let best =
-            model.gp.training_means()[..model.n].iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        // is not one lucky draw.
+        let best = model.gp.training_means().into_iter().fold(f64::NEG_INFINITY, f64::max);
         let polish_box = sampler.polish_box(dim);
         let mut candidates = sampler.sample(self.config.candidates, dim, rng);
         if self.config.local_candidates > 0 {
