@@ -107,6 +107,10 @@ pub struct Ros2EnvArgs {
     /// With --env ros2: seconds without a reply after which the parameters are sent again.
     #[arg(long, default_value_t = 5.0)]
     pub resend_interval: f64,
+    /// With --env ros2: seconds without an announce after which an identified environment
+    /// node (`ibo ros2 env --name`) counts as gone and its episode goes to another node.
+    #[arg(long, default_value_t = 5.0)]
+    pub node_timeout: f64,
     /// With --env ros2: the remote environment's task (cartpole | reacher | panda), which
     /// gives the bounds, the parameter names, the simulated DM's reference and what the page
     /// draws. Otherwise give --bounds (ibo optimize only).
@@ -129,6 +133,7 @@ impl Ros2EnvArgs {
     pub fn space(&self, bounds: Option<&str>) -> Result<(Space, Option<Vec<f64>>)> {
         positive_seconds(self.episode_timeout, "--episode-timeout")?;
         positive_seconds(self.resend_interval, "--resend-interval")?;
+        positive_seconds(self.node_timeout, "--node-timeout")?;
         match (self.ros2_task, bounds) {
             (Some(_), Some(_)) => bail!("give either --ros2-task or --bounds, not both"),
             (Some(task), None) => {

@@ -48,9 +48,11 @@ pub struct OptimizeArgs {
     /// Seconds to wait for each answer of the objective command.
     #[arg(long, default_value_t = 60.0)]
     pub objective_timeout: f64,
-    /// Copies of the objective command evaluating points at once. Each request then carries
+    /// Evaluations at once: copies of the objective command, or episodes on several ROS2
+    /// environment nodes (`ibo ros2 env --name`). Each request to a command then carries
     /// "worker" (0-based copy index); values are told as they come back, in any order. A
-    /// copy that dies is restarted and its point handed out once more, then abandoned.
+    /// copy (or node) that dies is restarted (or replaced) and its point handed out once
+    /// more, then abandoned.
     #[arg(long, default_value_t = 1)]
     pub workers: usize,
     /// Environment: a shipped task on the local simulator (cartpole, reacher, panda; its
@@ -210,12 +212,13 @@ fn setup(args: &OptimizeArgs) -> Result<Setup> {
         bail!("--budget must be a positive number of evaluations, got {}", args.budget);
     }
     if args.workers == 0 {
-        bail!("--workers must be at least 1 (copies of the objective command run at once)");
+        bail!("--workers must be at least 1 (evaluations at once)");
     }
-    if args.workers > 1 && args.objective_cmd.is_none() {
+    if args.workers > 1 && args.objective_cmd.is_none() && args.env != Some(EnvArg::Ros2) {
         bail!(
-            "--workers runs copies of an objective command: it needs --objective-cmd (a \
-             benchmark function or a local task runs one evaluation at a time)"
+            "--workers runs several evaluations at once: it needs --objective-cmd (copies of \
+             the command) or --env ros2 (several environment nodes); a benchmark function or \
+             a local task runs one evaluation at a time"
         );
     }
     let mode = Mode::from(args.mode);
@@ -312,7 +315,7 @@ fn setup(args: &OptimizeArgs) -> Result<Setup> {
             }
         }
         Problem::Task(task) => Evaluator::One(task),
-        Problem::Ros2 => Evaluator::One(Box::new(crate::ros2::connect(&args.ros2, dimension)?)),
+        Problem::Ros2 => Evaluator::Many(crate::ros2::pool(&args.ros2, dimension, args.workers)?),
     };
     Ok(Setup { session, objective, dm })
 }
@@ -376,11 +379,7 @@ impl Observer for Printer<'_> {
         error: &ibo_core::ObjectiveError,
         reissued: bool,
     ) -> std::result::Result<(), ObserverError> {
-        let what = if reissued {
-            "handed to a restarted copy once more"
-        } else {
-            "abandoned (it was lost twice)"
-        };
+        let what = if reissued { "handed out once more" } else { "abandoned (it was lost twice)" };
         self.progress
             .suspend(|| eprintln!("ibo: the evaluation of {x:?} was lost ({error}); it is {what}"));
         Ok(())

@@ -8,6 +8,7 @@ use crate::choices::{Choice, TaskArg};
 use anyhow::bail;
 use anyhow::Result;
 use clap::{Args, Subcommand};
+use ibo_core::objective::ConcurrentObjective;
 use ibo_core::{EvalContext, Objective, ObjectiveError};
 #[cfg(feature = "ros2")]
 use std::time::Duration;
@@ -39,6 +40,12 @@ struct EnvNodeArgs {
     /// Also publish each rollout's trace as JSON on NS/episode/trace.
     #[arg(long)]
     publish_trace: bool,
+    /// Name of this node among several robots of one session: it then takes its episodes
+    /// from NS/env/NAME/parameters and announces itself every second on NS/env/announce, so
+    /// `ibo optimize --env ros2 --workers N` can run episodes on several nodes at once and
+    /// replace one that dies. Without it, the node serves NS/episode/parameters alone.
+    #[arg(long)]
+    name: Option<String>,
     /// Exit after running this many episodes (default: run until killed).
     #[arg(long)]
     episodes: Option<usize>,
@@ -52,23 +59,93 @@ struct EnvNodeArgs {
 const NO_FEATURE: &str = "this ibo was built without ROS2 support; rebuild it with \
     `cargo build --release -p ibo-cli --features ros2`";
 
-/// Connects to the environment node's topics for a theta of length `dimension`.
+/// Connects to the environment nodes' topics for a theta of length `dimension`, one episode
+/// at a time (`ibo serve --env ros2`).
 pub fn connect(args: &Ros2EnvArgs, dimension: usize) -> Result<RemoteObjective> {
-    let episode_timeout = positive_seconds(args.episode_timeout, "--episode-timeout")?;
-    let resend_interval = positive_seconds(args.resend_interval, "--resend-interval")?;
     #[cfg(feature = "ros2")]
     {
-        let mut config = ibo_ros2::RemoteEnvironmentConfig::new(dimension);
-        config.namespace = args.namespace.clone();
-        config.episode_timeout = episode_timeout;
-        config.resend_interval = resend_interval;
-        let remote = ibo_ros2::RemoteEnvironment::connect(config)?;
-        Ok(RemoteObjective(Box::new(remote)))
+        Ok(RemoteObjective(Box::new(pool_of(args, dimension, 1)?)))
     }
     #[cfg(not(feature = "ros2"))]
     {
-        let _ = (dimension, episode_timeout, resend_interval);
+        pool(args, dimension, 1)?;
+        unreachable!("pool() fails without the ros2 feature")
+    }
+}
+
+/// The environment nodes' topics for `capacity` episodes at once of a theta of length
+/// `dimension`: identified nodes and the node without a name (`ibo_ros2::pool`).
+pub fn pool(
+    args: &Ros2EnvArgs,
+    dimension: usize,
+    capacity: usize,
+) -> Result<Box<dyn ConcurrentObjective>> {
+    #[cfg(feature = "ros2")]
+    {
+        Ok(Box::new(ReportingPool(Box::new(pool_of(args, dimension, capacity)?))))
+    }
+    #[cfg(not(feature = "ros2"))]
+    {
+        positive_seconds(args.episode_timeout, "--episode-timeout")?;
+        positive_seconds(args.resend_interval, "--resend-interval")?;
+        positive_seconds(args.node_timeout, "--node-timeout")?;
+        let _ = (dimension, capacity);
         bail!("{NO_FEATURE}")
+    }
+}
+
+#[cfg(feature = "ros2")]
+fn pool_of(
+    args: &Ros2EnvArgs,
+    dimension: usize,
+    capacity: usize,
+) -> Result<ibo_ros2::EnvironmentPool> {
+    let mut config = ibo_ros2::PoolConfig::new(dimension);
+    config.namespace = args.namespace.clone();
+    config.capacity = capacity;
+    config.episode_timeout = positive_seconds(args.episode_timeout, "--episode-timeout")?;
+    config.resend_interval = positive_seconds(args.resend_interval, "--resend-interval")?;
+    config.node_timeout = positive_seconds(args.node_timeout, "--node-timeout")?;
+    Ok(ibo_ros2::EnvironmentPool::connect(config)?)
+}
+
+/// The pool, reporting nodes joining and gone, re-sends and dropped replies on stderr.
+#[cfg(feature = "ros2")]
+struct ReportingPool(Box<ibo_ros2::EnvironmentPool>);
+
+#[cfg(feature = "ros2")]
+impl ReportingPool {
+    fn report(&mut self) {
+        for event in self.0.drain_events() {
+            eprintln!("ros2: {}", describe(&event));
+        }
+    }
+}
+
+#[cfg(feature = "ros2")]
+impl ConcurrentObjective for ReportingPool {
+    fn capacity(&self) -> usize {
+        self.0.capacity()
+    }
+
+    fn submit(
+        &mut self,
+        x: &[f64],
+        context: &EvalContext,
+    ) -> std::result::Result<(), ObjectiveError> {
+        let result = self.0.submit(x, context);
+        self.report();
+        result
+    }
+
+    fn wait(&mut self) -> std::result::Result<ibo_core::objective::Completion, ObjectiveError> {
+        let result = self.0.wait();
+        self.report();
+        result
+    }
+
+    fn describe(&self) -> String {
+        ConcurrentObjective::describe(self.0.as_ref())
     }
 }
 
@@ -90,10 +167,10 @@ pub fn decision_maker(
     }
 }
 
-/// The `--env ros2` objective: J(theta) from an environment node, reporting re-sends and
-/// dropped replies on stderr.
+/// The `--env ros2` objective of `ibo serve`: J(theta) from an environment node, one episode
+/// at a time, reporting re-sends, nodes and dropped replies on stderr.
 #[cfg(feature = "ros2")]
-pub struct RemoteObjective(Box<ibo_ros2::RemoteEnvironment>);
+pub struct RemoteObjective(Box<ibo_ros2::EnvironmentPool>);
 /// The `--env ros2` objective (never built without the `ros2` feature).
 #[cfg(not(feature = "ros2"))]
 pub struct RemoteObjective(std::convert::Infallible);
@@ -134,8 +211,19 @@ fn describe(event: &ibo_ros2::Event) -> String {
         Event::Resent { episode, new_subscriber: false } => {
             format!("no reply yet; sent episode {episode} again")
         }
+        Event::Ignored { episode, expected: u64::MAX } => {
+            format!("dropped a reply for episode {episode}, which is not in flight")
+        }
         Event::Ignored { episode, expected } => {
             format!("dropped a reply for episode {episode} while waiting for {expected}")
+        }
+        Event::Joined { node, again: false } => format!("environment node {node} joined"),
+        Event::Joined { node, again: true } => format!("environment node {node} is back"),
+        Event::Lost { node, episode: Some(episode), reason } => {
+            format!("environment node {node} is gone ({reason}) with episode {episode}")
+        }
+        Event::Lost { node, episode: None, reason } => {
+            format!("environment node {node} is gone ({reason})")
         }
         Event::Malformed(text) => format!("dropped a malformed message: {text}"),
     }
@@ -188,13 +276,14 @@ fn serve(task: ibo_envs::Task, args: &EnvNodeArgs) -> Result<()> {
         namespace: args.namespace.clone(),
         seed: args.seed,
         publish_trace: args.publish_trace,
+        name: args.name.clone(),
     };
     let name = task.name().to_string();
     let mut node = EnvironmentNode::new(task, &config)?;
     let topics = node.topics().clone();
     eprintln!(
         "ibo ros2 env: {name} on {} -> {} (ROS_DOMAIN_ID {})",
-        topics.parameters.ros,
+        node.parameters_topic().ros,
         topics.episode_return.ros,
         ibo_ros2::node::domain_id()?
     );

@@ -133,6 +133,54 @@ fn a_crashed_environment_node_is_replaced_mid_session() {
     assert_eq!(stdout_lines_with(&second_out, ": return "), 6);
 }
 
+/// Two identified nodes (`--name a`, `--name b`) and `--workers 2`: episodes run on both at
+/// once. Node a dies with its 4th episode open (`--crash-after 3`: it takes the parameters and
+/// exits without a reply, and its announces stop). After `--node-timeout` (2 s) the optimizer
+/// counts a as gone and hands the episode to b, which runs every later one. The session ends
+/// with its 12 evaluations, each recorded once with its own return, and a and b ran 3 + 9.
+#[test]
+fn two_identified_nodes_share_a_session_and_one_dies_mid_episode() {
+    if !run_test_isolated("two_identified_nodes_share_a_session_and_one_dies_mid_episode") {
+        return;
+    }
+    let args = ["--ros2-task", "cartpole", "--budget", "12", "--init", "4", "--workers", "2"];
+    let optimizer = optimizer("/pair", &[&args[..], &["--node-timeout", "2"]].concat());
+    let a = environment_node("/pair", &["--name", "a", "--crash-after", "3"]);
+    let b = environment_node("/pair", &["--name", "b", "--episodes", "9"]);
+    let a_out = finish(a, Duration::from_secs(60), "ibo ros2 env --name a");
+    assert_eq!(a_out.status.code(), Some(3), "{}", String::from_utf8_lossy(&a_out.stderr));
+    assert_eq!(stdout_lines_with(&a_out, ": return "), 3);
+    let out = finish(optimizer, Duration::from_secs(120), "ibo optimize --workers 2");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    check_evaluations(&json_lines(&out), 12, cartpole_return);
+    for needle in [
+        "environment node a joined",
+        "environment node b joined",
+        "environment node a is gone (no announce for 2s) with episode",
+        "it is handed out once more",
+    ] {
+        assert!(stderr.contains(needle), "{needle}: {stderr}");
+    }
+    assert!(!stderr.contains("abandoned"), "{stderr}");
+    let b_out = finish(b, Duration::from_secs(30), "ibo ros2 env --name b");
+    assert!(b_out.status.success(), "{}", String::from_utf8_lossy(&b_out.stderr));
+    assert_eq!(stdout_lines_with(&b_out, ": return "), 9);
+}
+
+/// A node name that cannot be part of a topic name is refused before DDS starts, saying why.
+#[test]
+fn a_bad_node_name_is_refused() {
+    if !run_test_isolated("a_bad_node_name_is_refused") {
+        return;
+    }
+    let out =
+        ibo().args(["ros2", "env", "--env", "cartpole", "--name", "robot-1"]).output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(stderr.contains("invalid environment node name \"robot-1\""), "{stderr}");
+}
+
 /// The reference objective of tools/ros2/cyclone_robot.py, in the same operation order.
 fn robot_objective(x: &[f64]) -> f64 {
     let target = [0.3, -0.2];

@@ -161,12 +161,12 @@ fn a_killed_copy_is_restarted_and_its_point_handed_out_again() {
         assert!((line["y"].as_f64().unwrap() - f(&point(line))).abs() < 1e-12, "{line}");
     }
     assert!(stderr.contains("was lost"), "{stderr}");
-    assert!(stderr.contains("handed to a restarted copy once more"), "{stderr}");
+    assert!(stderr.contains("handed out once more"), "{stderr}");
     assert!(pids(&dir.0).len() >= 4, "a copy was started in place of the killed one");
     assert!(parsed[14].get("abandoned").is_none(), "nothing abandoned: {}", parsed[14]);
 }
 
-/// --workers needs --objective-cmd, and at least one copy.
+/// --workers needs --objective-cmd (or --env ros2), and at least one evaluation at once.
 #[test]
 fn workers_are_checked() {
     let run = |args: &[&str]| Command::new(env!("CARGO_BIN_EXE_ibo")).args(args).output().unwrap();

@@ -5,6 +5,12 @@
 //!
 //! A repeated episode id (the optimizer re-sent the parameters because a reply was lost or
 //! late) is answered from the cache of the last episode without running it again.
+//!
+//! A node with a name ([`EnvironmentNodeConfig::name`]) is one of several robots of a session
+//! (see [`crate::pool`]): it takes its parameters from `NS/env/NAME/parameters` instead of the
+//! shared topic, and a thread of its own announces `{"node": NAME, "episode": id or null}` on
+//! `NS/env/announce` every [`HEARTBEAT`], also while an episode runs, so the optimizer can
+//! tell a long episode from a dead node.
 
 use crate::error::Result;
 use crate::messages::{Float64MultiArray, StringMessage};
@@ -13,7 +19,16 @@ use crate::remote_env::{POLL, RETURN_LABEL};
 use crate::topics::{Topics, DEFAULT_NAMESPACE};
 use ibo_envs::Task;
 use serde_json::json;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
+
+/// How often a named node announces itself. The optimizer counts a node as gone after
+/// [`crate::pool::PoolConfig::node_timeout`] (default 5 heartbeats) without one.
+pub const HEARTBEAT: Duration = Duration::from_secs(1);
+
+/// The announced episode while the node runs none (`"episode": null` on the wire).
+const IDLE: u64 = u64::MAX;
 
 /// How long a reply waits for the optimizer's reader to match the return topic before it is
 /// written anyway (the optimizer re-sends if it is lost).
@@ -28,11 +43,67 @@ pub struct EnvironmentNodeConfig {
     pub seed: Option<u64>,
     /// Also publish each rollout's trace on `NS/episode/trace`.
     pub publish_trace: bool,
+    /// The node's name among several robots: it then listens on `NS/env/NAME/parameters` and
+    /// announces itself on `NS/env/announce`. `None`: the one node of the namespace, on
+    /// `NS/episode/parameters`, as before identification existed.
+    pub name: Option<String>,
 }
 
 impl Default for EnvironmentNodeConfig {
     fn default() -> Self {
-        Self { namespace: DEFAULT_NAMESPACE.to_string(), seed: None, publish_trace: false }
+        Self {
+            namespace: DEFAULT_NAMESPACE.to_string(),
+            seed: None,
+            publish_trace: false,
+            name: None,
+        }
+    }
+}
+
+/// The heartbeat thread of a named node: announces the episode running (or none) every
+/// [`HEARTBEAT`] and at once when it changes; stops when dropped.
+struct Heartbeat {
+    running: Arc<AtomicU64>,
+    changed: Arc<AtomicBool>,
+    stop: Arc<AtomicBool>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Heartbeat {
+    fn start(writer: Writer<StringMessage>, topic: crate::topics::TopicName, name: String) -> Self {
+        let running = Arc::new(AtomicU64::new(IDLE));
+        let changed = Arc::new(AtomicBool::new(true));
+        let stop = Arc::new(AtomicBool::new(false));
+        let (r, c, s) = (running.clone(), changed.clone(), stop.clone());
+        let thread = std::thread::spawn(move || {
+            let mut last = Instant::now() - HEARTBEAT;
+            while !s.load(Ordering::SeqCst) {
+                if c.swap(false, Ordering::SeqCst) || last.elapsed() >= HEARTBEAT {
+                    let episode = r.load(Ordering::SeqCst);
+                    let episode = (episode != IDLE).then_some(episode);
+                    let text = json!({ "node": name, "episode": episode }).to_string();
+                    // A lost heartbeat is made up by the next one.
+                    let _ = write(&writer, StringMessage { data: text }, &topic);
+                    last = Instant::now();
+                }
+                std::thread::sleep(POLL * 5);
+            }
+        });
+        Self { running, changed, stop, thread: Some(thread) }
+    }
+
+    fn set(&self, episode: Option<u64>) {
+        self.running.store(episode.unwrap_or(IDLE), Ordering::SeqCst);
+        self.changed.store(true, Ordering::SeqCst);
+    }
+}
+
+impl Drop for Heartbeat {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::SeqCst);
+        if let Some(thread) = self.thread.take() {
+            let _ = thread.join();
+        }
     }
 }
 
@@ -73,14 +144,27 @@ pub struct EnvironmentNode {
     traces: Option<Writer<StringMessage>>,
     return_matches: Matches,
     last: Option<(u64, f64)>,
+    heartbeat: Option<Heartbeat>,
+    parameters_topic: crate::topics::TopicName,
 }
 
 impl EnvironmentNode {
     /// Joins the domain (after [`crate::network::check`]) and creates the endpoints.
     pub fn new(task: Task, config: &EnvironmentNodeConfig) -> Result<Self> {
+        if let Some(name) = &config.name {
+            crate::topics::validate_node_name(name)?;
+        }
         let node = Node::new(&config.namespace)?;
         let topics = node.topics().clone();
-        let parameters = node.array_reader(&topics.parameters)?;
+        let (parameters_topic, heartbeat) = match &config.name {
+            None => (topics.parameters.clone(), None),
+            Some(name) => {
+                let own = topics.node_parameters(name)?;
+                let announce = node.string_writer(&topics.announce)?;
+                (own, Some(Heartbeat::start(announce, topics.announce.clone(), name.clone())))
+            }
+        };
+        let parameters = node.array_reader(&parameters_topic)?;
         let returns = node.array_writer(&topics.episode_return)?;
         let errors = node.string_writer(&topics.error)?;
         let traces =
@@ -96,7 +180,14 @@ impl EnvironmentNode {
             traces,
             return_matches: Matches::default(),
             last: None,
+            heartbeat,
+            parameters_topic,
         })
+    }
+
+    /// The topic this node takes its parameters from.
+    pub fn parameters_topic(&self) -> &crate::topics::TopicName {
+        &self.parameters_topic
     }
 
     /// The topics used.
@@ -111,7 +202,7 @@ impl EnvironmentNode {
 
     /// Handles every parameters message waiting now, in arrival order.
     pub fn poll(&mut self) -> Result<Vec<Served>> {
-        let topic = self.node.topics().parameters.ros.clone();
+        let topic = self.parameters_topic.ros.clone();
         let mut served = Vec::new();
         for message in take_all(&mut self.parameters) {
             served.push(match message.unframe(&topic) {
@@ -133,7 +224,7 @@ impl EnvironmentNode {
     /// For crash tests: takes the waiting parameters messages without answering any. True if
     /// one of them was a new episode (not a repeat of the last one answered).
     pub fn take_parameters(&mut self) -> Result<bool> {
-        let topic = self.node.topics().parameters.ros.clone();
+        let topic = self.parameters_topic.ros.clone();
         let last = self.last.map(|(episode, _)| episode);
         Ok(take_all(&mut self.parameters)
             .iter()
@@ -161,7 +252,14 @@ impl EnvironmentNode {
             }
         }
         let topics = self.node.topics().clone();
-        match self.task.evaluate(theta, self.seed) {
+        if let Some(heartbeat) = &self.heartbeat {
+            heartbeat.set(Some(episode));
+        }
+        let result = self.task.evaluate(theta, self.seed);
+        if let Some(heartbeat) = &self.heartbeat {
+            heartbeat.set(None);
+        }
+        match result {
             Ok(rollout) => {
                 let episode_return = rollout.episode_return;
                 if let Some(traces) = &self.traces {

@@ -38,6 +38,14 @@ pub enum Error {
         /// What is wrong with it.
         reason: String,
     },
+    /// An environment node name that cannot be part of a topic name.
+    #[error("invalid environment node name {name:?}: {reason} (e.g. `robot_1`)")]
+    NodeName {
+        /// The name as given.
+        name: String,
+        /// What is wrong with it.
+        reason: String,
+    },
     /// `ROS_DOMAIN_ID` is not a number in 0..=232.
     #[error("ROS_DOMAIN_ID={0:?} is not a domain id: use a whole number from 0 to 232")]
     DomainId(String),

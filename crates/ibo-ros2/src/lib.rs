@@ -15,11 +15,15 @@
 //! | `NS/episode/trace` | `std_msgs/String` | environment to anyone (optional) | `{"episode", "task", "return", "trace"}` |
 //! | `NS/dm/query` | `std_msgs/String` | optimizer to DM | [`ibo_interactive::Query`] JSON + `"query_id"` |
 //! | `NS/dm/answer` | `std_msgs/String` | DM to optimizer | [`ibo_interactive::Feedback`] JSON + `"query_id"` |
+//! | `NS/env/announce` | `std_msgs/String` | identified environment to optimizer, every second | `{"node": NAME, "episode": id or null}` |
+//! | `NS/env/NAME/parameters` | `std_msgs/Float64MultiArray` | optimizer to the environment NAME | `[episode, theta_1 .. theta_d]` |
 //!
 //! Every topic is reliable, volatile, keep-last 10 ([`node::qos`]): ROS2's default profile.
 //!
 //! - [`RemoteEnvironment`]: the optimizer's blocking `evaluate(theta) -> J`, with episode
 //!   ids, re-sending to restarted nodes and a timeout ([`remote_env`]).
+//! - [`EnvironmentPool`]: several environment nodes running episodes at once, a node that
+//!   dies or falls silent replaced by another ([`pool`]).
 //! - [`EnvironmentNode`]: runs an [`ibo_envs::Task`] for whoever publishes parameters.
 //! - [`RemoteDecisionMaker`]: an [`ibo_interactive::DecisionMaker`] answered over topics.
 //! - [`network`]: DDS starts only in a private network namespace or with
@@ -32,6 +36,7 @@ pub mod error;
 pub mod messages;
 pub mod network;
 pub mod node;
+pub mod pool;
 pub mod remote_dm;
 pub mod remote_env;
 pub mod topics;
@@ -40,6 +45,7 @@ pub use env_node::{EnvironmentNode, EnvironmentNodeConfig, Served};
 pub use error::{Error, Result};
 pub use messages::{Float64MultiArray, MultiArrayDimension, MultiArrayLayout, StringMessage};
 pub use node::Node;
+pub use pool::{EnvironmentPool, PoolConfig};
 pub use remote_dm::{DmEvent, RemoteDecisionMaker};
 pub use remote_env::{Event, RemoteEnvironment, RemoteEnvironmentConfig};
 pub use topics::{TopicName, Topics, DEFAULT_NAMESPACE};

@@ -81,6 +81,22 @@ pub enum Event {
     },
     /// A message that does not follow the layout was dropped.
     Malformed(String),
+    /// An identified environment node announced itself ([`crate::pool`]).
+    Joined {
+        /// Its name.
+        node: String,
+        /// True: it had been counted as gone.
+        again: bool,
+    },
+    /// An identified environment node counts as gone ([`crate::pool`]).
+    Lost {
+        /// Its name.
+        node: String,
+        /// The episode it held, handed to another node (or abandoned).
+        episode: Option<u64>,
+        /// Why: how long it was silent, or how long its episode took.
+        reason: String,
+    },
 }
 
 /// A theta-to-return function whose environment runs elsewhere, reached over ROS2 topics.
@@ -105,7 +121,7 @@ struct ErrorReply {
 
 /// A run number from the clock and the process id (no cryptographic claim: it only has to
 /// differ between runs).
-fn random_run() -> u32 {
+pub(crate) fn random_run() -> u32 {
     let nanos = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map(|d| d.as_nanos() as u64)

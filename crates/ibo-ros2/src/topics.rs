@@ -44,6 +44,9 @@ pub struct Topics {
     pub query: TopicName,
     /// `NS/dm/answer`: decision maker to optimizer, JSON feedback.
     pub answer: TopicName,
+    /// `NS/env/announce`: an identified environment node to the optimizer, JSON
+    /// `{"node", "episode"}` every [`crate::env_node::HEARTBEAT`] (see [`crate::pool`]).
+    pub announce: TopicName,
 }
 
 impl Topics {
@@ -67,9 +70,40 @@ impl Topics {
             trace: topic("episode/trace"),
             query: topic("dm/query"),
             answer: topic("dm/answer"),
+            announce: topic("env/announce"),
             namespace,
         })
     }
+
+    /// `NS/env/NODE/parameters`: the parameters addressed to the identified node `node`, in
+    /// the layout of [`Topics::parameters`]. Errors: a node name that is not one token of
+    /// letters, digits and `_` starting with a letter or `_`.
+    ///
+    /// ```
+    /// let topics = ibo_ros2::Topics::new("/ibo").unwrap();
+    /// assert_eq!(topics.node_parameters("panda_2").unwrap().ros, "/ibo/env/panda_2/parameters");
+    /// assert!(topics.node_parameters("a/b").is_err());
+    /// ```
+    pub fn node_parameters(&self, node: &str) -> Result<TopicName> {
+        validate_node_name(node)?;
+        Ok(TopicName::new(&self.namespace, &format!("env/{node}/parameters")))
+    }
+}
+
+/// Checks that `node` can name an environment node: one ROS2 name token.
+pub fn validate_node_name(node: &str) -> Result<()> {
+    let invalid =
+        |reason: &str| Error::NodeName { name: node.to_string(), reason: reason.to_string() };
+    let Some(first) = node.chars().next() else {
+        return Err(invalid("a node name cannot be empty"));
+    };
+    if first.is_ascii_digit() {
+        return Err(invalid("a node name starts with a letter or _, not a digit"));
+    }
+    if !node.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
+        return Err(invalid("a node name has only letters, digits and '_'"));
+    }
+    Ok(())
 }
 
 fn normalize(namespace: &str) -> Result<String> {
