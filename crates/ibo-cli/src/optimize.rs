@@ -315,7 +315,11 @@ fn setup(args: &OptimizeArgs) -> Result<Setup> {
             }
         }
         Problem::Task(task) => Evaluator::One(task),
-        Problem::Ros2 => Evaluator::Many(crate::ros2::pool(&args.ros2, dimension, args.workers)?),
+        Problem::Ros2 => {
+            let pool: Box<dyn ConcurrentObjective> =
+                crate::ros2::pool(&args.ros2, dimension, args.workers)?;
+            Evaluator::Many(pool)
+        }
     };
     Ok(Setup { session, objective, dm })
 }

@@ -79,7 +79,7 @@ pub fn pool(
     args: &Ros2EnvArgs,
     dimension: usize,
     capacity: usize,
-) -> Result<Box<dyn ConcurrentObjective>> {
+) -> Result<Box<dyn ConcurrentObjective + Send>> {
     #[cfg(feature = "ros2")]
     {
         Ok(Box::new(ReportingPool(Box::new(pool_of(args, dimension, capacity)?))))

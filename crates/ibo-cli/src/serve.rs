@@ -48,6 +48,11 @@ pub struct ServeArgs {
     /// Access token every request must carry (the printed URL does).
     #[arg(long)]
     pub token: Option<String>,
+    /// Episodes at once: rollouts of the local simulator on as many threads, or with --env
+    /// ros2 episodes on several environment nodes (`ibo ros2 env --name`). The page lists the
+    /// episodes in flight; queries are asked while they run.
+    #[arg(long, default_value_t = 1)]
+    pub workers: usize,
 }
 
 impl ServeArgs {
@@ -64,14 +69,22 @@ impl ServeArgs {
         }
     }
 
-    /// With --env ros2, the objective that sends each episode to an environment node.
-    fn objective(&self, dimension: usize) -> Result<Option<ibo_web::SharedObjective>> {
+    /// With --env ros2, the objective that sends each episode to an environment node: one
+    /// at a time, or `--workers` at once.
+    fn objective(
+        &self,
+        dimension: usize,
+    ) -> Result<(Option<ibo_web::SharedObjective>, Option<ibo_web::SharedConcurrent>)> {
         if self.env != Some(EnvArg::Ros2) {
-            return Ok(None);
+            return Ok((None, None));
         }
         self.ros2.space(None)?;
+        if self.workers > 1 {
+            let pool = crate::ros2::pool(&self.ros2, dimension, self.workers)?;
+            return Ok((None, Some(ibo_web::SharedConcurrent::new(pool))));
+        }
         let objective = crate::ros2::connect(&self.ros2, dimension)?;
-        Ok(Some(ibo_web::SharedObjective::new(Box::new(objective))))
+        Ok((Some(ibo_web::SharedObjective::new(Box::new(objective))), None))
     }
 
     fn request(&self) -> Result<SpecRequest> {
@@ -126,7 +139,11 @@ pub fn run(args: ServeArgs) -> Result<()> {
     options.port = args.port;
     options.token = args.token.clone();
     options.handle_ctrl_c = true;
-    options.objective = args.objective(env.task().dimension())?;
+    if args.workers == 0 {
+        anyhow::bail!("--workers must be at least 1 (episodes at once)");
+    }
+    (options.objective, options.concurrent) = args.objective(env.task().dimension())?;
+    options.workers = args.workers;
     let server = Server::start(options).map_err(with_flags)?;
     let state = if server.created() {
         "new session".to_string()

@@ -29,6 +29,7 @@ fn session(dir: &std::path::Path) -> PathBuf {
     let mut store = ibo_web::SqliteStore::create(&path, &spec).unwrap();
     for episode in 0..2 {
         let event = ibo_web::Event::Observation {
+            ticket: None,
             episode,
             x: vec![0.1; 15],
             y: 10.0,

@@ -33,7 +33,7 @@ pub use fit::Lengthscales;
 pub use kernel::{Hyperparameters, Kernel};
 pub use objective::{
     evaluation_seed, Completion, ConcurrentObjective, EvalContext, InOrder, Objective,
-    ObjectiveError, Outcome,
+    ObjectiveError, Outcome, Threads,
 };
 pub use optimizer::{Direction, Observation, Optimizer, OptimizerConfig, PendingFantasy};
 pub use rng::Rng;

@@ -214,6 +214,87 @@ impl ConcurrentObjective for InOrder<'_> {
     }
 }
 
+/// Objectives on threads of this process, one evaluation per thread at a time: a local
+/// simulator on several cores, or several slow simulations at once. Points come back in the
+/// order they finish.
+pub struct Threads {
+    jobs: Option<std::sync::mpsc::Sender<(Vec<f64>, EvalContext)>>,
+    done: std::sync::mpsc::Receiver<Completion>,
+    threads: Vec<std::thread::JoinHandle<()>>,
+    description: String,
+    submitted: usize,
+}
+
+impl Threads {
+    /// `objectives.len()` threads (at least one), each evaluating with its own objective.
+    pub fn new(objectives: Vec<Box<dyn Objective + Send>>) -> Self {
+        assert!(!objectives.is_empty(), "Threads needs at least one objective");
+        let description = format!("{} ({} threads)", objectives[0].describe(), objectives.len());
+        let (jobs, queue) = std::sync::mpsc::channel::<(Vec<f64>, EvalContext)>();
+        let queue = std::sync::Arc::new(std::sync::Mutex::new(queue));
+        let (report, done) = std::sync::mpsc::channel();
+        let threads = objectives
+            .into_iter()
+            .map(|mut objective| {
+                let (queue, report) = (queue.clone(), report.clone());
+                std::thread::spawn(move || loop {
+                    let job = queue.lock().map(|q| q.recv());
+                    let Ok(Ok((x, context))) = job else { return };
+                    let started = std::time::Instant::now();
+                    let outcome = match objective.evaluate(&x, &context) {
+                        Ok(y) => Outcome::Value(y),
+                        Err(error) => Outcome::Failed(error),
+                    };
+                    let seconds = started.elapsed().as_secs_f64();
+                    if report.send(Completion { x, context, outcome, seconds }).is_err() {
+                        return;
+                    }
+                })
+            })
+            .collect();
+        Self { jobs: Some(jobs), done, threads, description, submitted: 0 }
+    }
+}
+
+impl ConcurrentObjective for Threads {
+    fn capacity(&self) -> usize {
+        self.threads.len()
+    }
+
+    fn submit(&mut self, x: &[f64], context: &EvalContext) -> Result<(), ObjectiveError> {
+        let sent = self.jobs.as_ref().is_some_and(|jobs| jobs.send((x.to_vec(), *context)).is_ok());
+        if !sent {
+            return Err(ObjectiveError::fatal("the evaluation threads have stopped"));
+        }
+        self.submitted += 1;
+        Ok(())
+    }
+
+    fn wait(&mut self) -> Result<Completion, ObjectiveError> {
+        if self.submitted == 0 {
+            return Err(ObjectiveError::fatal("wait() was called with nothing submitted"));
+        }
+        let completion =
+            self.done.recv().map_err(|_| ObjectiveError::fatal("an evaluation thread panicked"))?;
+        self.submitted -= 1;
+        Ok(completion)
+    }
+
+    fn describe(&self) -> String {
+        self.description.clone()
+    }
+}
+
+/// Dropping stops the threads once their current evaluation ends.
+impl Drop for Threads {
+    fn drop(&mut self) {
+        self.jobs = None;
+        for thread in self.threads.drain(..) {
+            let _ = thread.join();
+        }
+    }
+}
+
 /// A benchmark function as an objective (minimized by its optimizer's direction).
 pub struct FunctionObjective(pub Box<dyn TestFunction>);
 
@@ -267,6 +348,30 @@ mod tests {
         assert_eq!(evaluation_seed(0, 1), expected);
         assert_ne!(evaluation_seed(0, 0), evaluation_seed(0, 1));
         assert_ne!(evaluation_seed(1, 0), evaluation_seed(0, 0));
+    }
+
+    /// Two threads, two points: the one that takes longer comes back second, and each value
+    /// is its own point's (x0 + 10 * x1 for the points 1,0 and 0,1: 1 and 10).
+    #[test]
+    fn threads_return_in_the_order_evaluations_finish() {
+        let make = |delay: u64| -> Box<dyn Objective + Send> {
+            Box::new(move |x: &[f64]| {
+                let slow = x[1] > 0.5;
+                std::thread::sleep(std::time::Duration::from_millis(if slow { delay } else { 0 }));
+                x[0] + 10.0 * x[1]
+            })
+        };
+        let mut threads = Threads::new(vec![make(200), make(200)]);
+        assert_eq!(threads.capacity(), 2);
+        threads.submit(&[0.0, 1.0], &EvalContext { episode: 0, seed: 1 }).unwrap();
+        threads.submit(&[1.0, 0.0], &EvalContext { episode: 1, seed: 2 }).unwrap();
+        let first = threads.wait().unwrap();
+        let second = threads.wait().unwrap();
+        assert_eq!(first.context.episode, 1);
+        assert_eq!(second.context.episode, 0);
+        assert!(matches!(first.outcome, Outcome::Value(y) if y.to_bits() == 1f64.to_bits()));
+        assert!(matches!(second.outcome, Outcome::Value(y) if y.to_bits() == 10f64.to_bits()));
+        assert!(threads.wait().is_err(), "nothing is running");
     }
 
     #[test]

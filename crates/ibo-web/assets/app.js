@@ -984,6 +984,10 @@ async function submit(answer) {
     if (outcome.skipped) {
       app.outcome = { episode, skipped: true };
       setMessage('');
+    } else if (!outcome.row) {
+      // Several episodes in flight: the answer is saved, its episode runs beside the others.
+      app.outcome = { episode, skipped: false, running: true };
+      setMessage('');
     } else {
       const row = outcome.row;
       app.outcome = { episode: row.episode, skipped: false, y: row.y, best: Math.max(row.y, row.best_y) };
@@ -1025,7 +1029,9 @@ function renderResult() {
   ui.result.classList.toggle('skipped', o.skipped);
   ui.result.innerHTML = o.skipped
     ? `<b>You skipped the query of episode ${o.episode + 1}</b>: the optimizer ran that episode on its own. ${next}`
-    : `<b>Episode ${o.episode + 1} ran your edit: return ${fmt(o.y)}</b> (best so far ${fmt(o.best)}). ${next}`;
+    : o.running
+      ? `<b>Episode ${o.episode + 1} runs your edit</b> beside the other episodes in flight; its return appears in the table when it comes back. ${next}`
+      : `<b>Episode ${o.episode + 1} ran your edit: return ${fmt(o.y)}</b> (best so far ${fmt(o.best)}). ${next}`;
 }
 function setMessage(text, isError) {
   ui.message.textContent = text;
@@ -1042,7 +1048,8 @@ function applyStatus(status) {
   const pill = ui.status;
   pill.className = 'pill ' + (status.phase === 'starting' ? 'running' : status.phase);
   ui.counter.textContent = `${status.completed} of ${status.budget} episodes done · ${status.interactions} ran your edits` +
-    (status.best ? ` · best return ${fmt(status.best.y)}` : '');
+    (status.best ? ` · best return ${fmt(status.best.y)}` : '') +
+    (status.in_flight && status.in_flight.length ? ` · in flight: episode${status.in_flight.length > 1 ? 's' : ''} ${status.in_flight.map((f) => f.episode + 1).join(', ')}` : '');
   ui.instructions.classList.toggle('waiting', status.phase === 'waiting');
   const metric = describeMetric(s.metric);
   // A query this tab had open closed without this tab's answer: another tab answered it.

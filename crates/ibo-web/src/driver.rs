@@ -8,15 +8,15 @@
 //! the view shows it and before the answer's HTTP reply is sent.
 
 use crate::error::Result;
-use crate::objective::SharedObjective;
+use crate::objective::{SharedConcurrent, SharedObjective};
 use crate::spec::SessionSpec;
 use crate::store::{Event, LoggedEvent, SessionStore};
-use crate::view::{rows, EpisodeRow, Phase, QueryView, Status};
-use ibo_core::Objective;
+use crate::view::{rows, EpisodeRow, InFlightView, Phase, QueryView, Status};
+use ibo_core::objective::{ConcurrentObjective, InOrder, Objective, Threads};
 use ibo_envs::Task;
 use ibo_interactive::run::{Flow, Observer, ObserverError};
 use ibo_interactive::{
-    DecisionMaker, Episode, Feedback, InteractiveOptimizer, Query, Reply, Source,
+    DecisionMaker, Episode, Feedback, InteractiveOptimizer, Query, Reply, Source, Step,
 };
 use serde::Serialize;
 use std::cell::RefCell;
@@ -82,6 +82,8 @@ pub struct Update {
 pub struct View {
     /// The status line.
     pub status: Status,
+    /// Episodes started and not yet observed (with several in flight), by ticket.
+    pub in_flight: std::collections::BTreeMap<usize, InFlightView>,
     /// One row per committed episode.
     pub history: Vec<EpisodeRow>,
     /// The committed log, for exports.
@@ -102,9 +104,15 @@ impl Shared {
     /// A shared state showing `history` in `phase`.
     pub fn new(events: Vec<LoggedEvent>, budget: usize) -> Self {
         let history = rows(&events);
-        let status = Status::of(Phase::Starting, &history, budget, 0);
+        let in_flight: std::collections::BTreeMap<usize, InFlightView> =
+            crate::replay::unobserved(&events)
+                .into_iter()
+                .map(|(ticket, x)| (ticket, InFlightView { episode: ticket, x }))
+                .collect();
+        let mut status = Status::of(Phase::Starting, &history, budget, 0);
+        status.in_flight = in_flight.values().cloned().collect();
         let (updates, _) = broadcast::channel(256);
-        let view = RwLock::new(View { status, history, events });
+        let view = RwLock::new(View { status, in_flight, history, events });
         Self { view, updates, stop: AtomicBool::new(false) }
     }
 
@@ -127,6 +135,7 @@ impl Shared {
             }
             let revision = view.status.revision + 1;
             view.status = Status::of(phase, &view.history, view.status.budget, revision);
+            view.status.in_flight = view.in_flight.values().cloned().collect();
             (view.status.clone(), row)
         };
         let (event, data) = match row {
@@ -151,8 +160,14 @@ struct Link {
     store: Box<dyn SessionStore>,
     commands: Receiver<Command>,
     pending: Option<PendingReply>,
-    /// The committed answer of the current episode, shown with its observation.
-    last_answer: Option<(usize, Feedback)>,
+    /// The committed answers by ticket, each shown with its observation.
+    answers: std::collections::BTreeMap<usize, Feedback>,
+    /// Several episodes in flight (or a log that had them): every start is logged
+    /// ([`Event::Started`]) and an answer is acknowledged once committed, not once its
+    /// episode is.
+    concurrent: bool,
+    /// The tickets logged as started.
+    started: std::collections::BTreeSet<usize>,
 }
 
 impl Link {
@@ -238,6 +253,38 @@ impl DecisionMaker for WebDecisionMaker {
 struct Recorder(Rc<RefCell<Link>>);
 
 impl Observer for Recorder {
+    /// An abandoned episode is logged as such (the loop gave up its ticket), so a replay
+    /// gives it up too; a re-issued one stays in flight.
+    fn lost(
+        &mut self,
+        session: &InteractiveOptimizer,
+        _x: &[f64],
+        _error: &ibo_core::ObjectiveError,
+        reissued: bool,
+    ) -> std::result::Result<(), ObserverError> {
+        if reissued {
+            return Ok(());
+        }
+        let mut link = self.0.borrow_mut();
+        let open = match session.open_step() {
+            Some(Step::Evaluate { .. }) => Some(session.ticket()),
+            _ => None,
+        };
+        let live: std::collections::BTreeSet<usize> =
+            session.in_flight().iter().map(|f| f.ticket).chain(open).collect();
+        let gone: Vec<usize> = {
+            let view = link.shared.view.read().expect("view lock");
+            view.in_flight.keys().copied().filter(|t| !live.contains(t)).collect()
+        };
+        for ticket in gone {
+            link.commit(&Event::Abandoned { ticket }, session).map_err(Box::new)?;
+            link.shared.view.write().expect("view lock").in_flight.remove(&ticket);
+        }
+        let phase = link.shared.status().phase;
+        link.shared.publish(phase, None);
+        Ok(())
+    }
+
     fn starting(
         &mut self,
         session: &InteractiveOptimizer,
@@ -276,14 +323,17 @@ impl Observer for Recorder {
             link.reply(Err(Rejection::Unavailable(error.to_string())));
             return Err(Box::new(error));
         }
-        link.last_answer = Some((episode, feedback.clone()));
-        if *feedback == Feedback::Skip {
+        link.answers.insert(episode, feedback.clone());
+        if *feedback == Feedback::Skip || link.concurrent {
             // The page reads the state right after the reply: it must no longer show the query.
+            // With episodes in flight the answer's episode runs beside others: its row follows
+            // on the event stream.
             link.shared.publish(Phase::Running { episode, source: None, x: None }, None);
             let server_ms =
                 link.pending.as_ref().map_or(0.0, |p| p.received.elapsed().as_secs_f64() * 1e3);
+            let skipped = *feedback == Feedback::Skip;
             let outcome =
-                AnswerOutcome { episode, skipped: true, row: None, evaluation_ms: 0.0, server_ms };
+                AnswerOutcome { episode, skipped, row: None, evaluation_ms: 0.0, server_ms };
             link.reply(Ok(outcome));
         }
         Ok(())
@@ -295,12 +345,27 @@ impl Observer for Recorder {
         x: &[f64],
         source: Source,
     ) -> std::result::Result<(), ObserverError> {
+        let mut link = self.0.borrow_mut();
+        // The open step is being started (a point in flight submitted again after a restart
+        // is not: it was logged before).
+        let opening = matches!(session.open_step(), Some(Step::Evaluate { x: open, .. })
+            if open.iter().zip(x).all(|(a, b)| a.to_bits() == b.to_bits()));
+        let ticket = session.ticket();
+        if link.concurrent && opening && !link.started.contains(&ticket) {
+            let event = Event::Started { ticket, x: x.to_vec(), source };
+            link.commit(&event, session).map_err(Box::new)?;
+            link.started.insert(ticket);
+        }
+        if link.concurrent && opening {
+            let view = InFlightView { episode: ticket, x: x.to_vec() };
+            link.shared.view.write().expect("view lock").in_flight.insert(ticket, view);
+        }
         let running = Phase::Running {
             episode: session.episode(),
             source: Some(source),
             x: Some(x.to_vec()),
         };
-        self.0.borrow().shared.publish(running, None);
+        link.shared.publish(running, None);
         Ok(())
     }
 
@@ -313,6 +378,7 @@ impl Observer for Recorder {
         let evaluation_ms = episode.evaluation_seconds * 1e3;
         let event = Event::Observation {
             episode: episode.episode,
+            ticket: link.concurrent.then_some(episode.ticket),
             x: episode.x.clone(),
             y: episode.y,
             source: episode.source,
@@ -331,12 +397,15 @@ impl Observer for Recorder {
             let view = link.shared.view.read().expect("view lock");
             view.history.last().map_or(episode.y, |r| r.best_y.max(episode.y))
         };
-        let feedback =
-            link.last_answer.take().filter(|(e, _)| *e == episode.episode).map(|(_, f)| f);
+        let feedback = link.answers.remove(&episode.ticket);
+        if !link.concurrent {
+            link.answers.clear();
+        }
+        link.shared.view.write().expect("view lock").in_flight.remove(&episode.ticket);
         let row = EpisodeRow { best_y, feedback, ..row };
         let next = Phase::Running { episode: episode.episode + 1, source: None, x: None };
         link.shared.publish(next, Some(row.clone()));
-        if link.pending.as_ref().is_some_and(|p| p.episode == episode.episode) {
+        if link.pending.as_ref().is_some_and(|p| p.episode == episode.ticket) {
             let server_ms =
                 link.pending.as_ref().map_or(0.0, |p| p.received.elapsed().as_secs_f64() * 1e3);
             let outcome = AnswerOutcome {
@@ -361,6 +430,10 @@ pub struct Driver {
     link: Link,
     /// Where returns come from when not from the task's own simulator.
     objective: Option<SharedObjective>,
+    /// Or several at once.
+    concurrent: Option<SharedConcurrent>,
+    /// Rollouts of the task's own simulator at once, on threads (with neither objective).
+    workers: usize,
 }
 
 impl Driver {
@@ -372,32 +445,74 @@ impl Driver {
         shared: Arc<Shared>,
         commands: Receiver<Command>,
         objective: Option<SharedObjective>,
+        concurrent: Option<SharedConcurrent>,
+        workers: usize,
     ) -> Result<Self> {
         let spec = store.spec().clone();
         let task = spec.task()?;
-        let last = shared.view.read().expect("view lock").events.last().cloned();
-        let last_answer = match last.map(|e| e.event) {
-            Some(Event::Answer { episode, feedback }) => Some((episode, feedback)),
-            _ => None,
+        let (mut answers, mut started) = (Default::default(), std::collections::BTreeSet::new());
+        {
+            let view = shared.view.read().expect("view lock");
+            let tell_apart = view.events.iter().any(|e| matches!(e.event, Event::Started { .. }));
+            for logged in &view.events {
+                match &logged.event {
+                    Event::Answer { episode, feedback } => {
+                        if !tell_apart {
+                            answers = std::collections::BTreeMap::new();
+                        }
+                        answers.insert(*episode, feedback.clone());
+                    }
+                    Event::Started { ticket, .. } => {
+                        started.insert(*ticket);
+                    }
+                    Event::Abandoned { .. } => {}
+                    Event::Observation { episode, ticket, .. } => {
+                        answers.remove(&ticket.unwrap_or(*episode));
+                        if !tell_apart {
+                            answers.clear();
+                        }
+                    }
+                }
+            }
+        }
+        let capacity = concurrent.as_ref().map_or(workers.max(1), |c| c.capacity());
+        let concurrent_log = capacity > 1 || !started.is_empty();
+        let link = Link {
+            shared,
+            store,
+            commands,
+            pending: None,
+            answers,
+            concurrent: concurrent_log,
+            started,
         };
-        let link = Link { shared, store, commands, pending: None, last_answer };
-        Ok(Self { spec, task, session, link, objective })
+        Ok(Self { spec, task, session, link, objective, concurrent, workers })
     }
 
     /// Runs the session until the budget is spent, then answers commands until the server
     /// stops. A failure is shown on the page and answered with 503.
     pub fn run(self) {
-        let Self { spec, mut task, mut session, link, mut objective } = self;
+        let Self { spec, mut task, mut session, link, mut objective, mut concurrent, workers } =
+            self;
         let link = Rc::new(RefCell::new(link));
         let mut dm = WebDecisionMaker(link.clone());
         let mut recorder = Recorder(link.clone());
-        let objective: &mut dyn Objective = match &mut objective {
-            Some(objective) => objective,
-            None => &mut task,
+        let mut threads = None;
+        let mut in_order = None;
+        let evaluations: &mut dyn ConcurrentObjective = match (&mut concurrent, &mut objective) {
+            (Some(concurrent), _) => concurrent,
+            (None, Some(objective)) => in_order.insert(InOrder::new(objective, 1)),
+            (None, None) if workers > 1 => {
+                let copies = (0..workers)
+                    .map(|_| Box::new(task.clone()) as Box<dyn Objective + Send>)
+                    .collect();
+                threads.insert(Threads::new(copies))
+            }
+            (None, None) => in_order.insert(InOrder::new(&mut task, 1)),
         };
-        let result = ibo_interactive::run(
+        let result = ibo_interactive::run::run_concurrent(
             &mut session,
-            objective,
+            evaluations,
             &mut dm,
             spec.episodes,
             &mut [&mut recorder],

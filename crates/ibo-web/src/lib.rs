@@ -35,7 +35,7 @@ pub mod store;
 pub mod view;
 
 pub use error::{Error, Result, Setting};
-pub use objective::SharedObjective;
+pub use objective::{SharedConcurrent, SharedObjective};
 pub use replay::{replay, restore, Restored};
 pub use server::{ServeOptions, Server, DEFAULT_BODY_LIMIT};
 pub use spec::{evaluation_seed, SessionSpec, SpecRequest};

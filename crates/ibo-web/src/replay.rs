@@ -34,18 +34,29 @@ pub enum Restored {
     },
 }
 
-/// Replays `events` through a fresh loop for `spec` (see the [module docs](self)).
+/// Replays `events` through a fresh loop for `spec` (see the [module docs](self)). With
+/// episodes in flight, a [`Event::Started`] point is handed out beside the one started before
+/// it (`next_concurrent_step`), and an observation is told by its ticket.
 pub fn replay(spec: &SessionSpec, events: &[LoggedEvent]) -> Result<InteractiveOptimizer> {
     let mut session = spec.new_optimizer()?;
+    // Whether the open evaluation was logged as started: the next step starts beside it.
+    let mut open_started = false;
     for logged in events {
         let diverged = |reason: String| Error::Diverged {
             seq: logged.seq,
             episode: logged.event.episode(),
             reason,
         };
+        let next = |session: &mut InteractiveOptimizer, beside: bool| {
+            if beside {
+                session.next_concurrent_step()
+            } else {
+                session.next_step()
+            }
+        };
         match &logged.event {
             Event::Answer { episode, feedback } => {
-                match session.next_step().map_err(|e| diverged(e.to_string()))? {
+                match next(&mut session, open_started).map_err(|e| diverged(e.to_string()))? {
                     Step::Query(query) if query.episode() == *episode => {}
                     other => {
                         return Err(diverged(format!(
@@ -53,9 +64,63 @@ pub fn replay(spec: &SessionSpec, events: &[LoggedEvent]) -> Result<InteractiveO
                         )))
                     }
                 }
+                open_started = false;
                 session.answer(feedback.clone()).map_err(|e| diverged(e.to_string()))?;
             }
-            Event::Observation { episode, x, y, source, .. } => {
+            Event::Started { ticket, x, source } => {
+                let step = next(&mut session, open_started).map_err(|e| diverged(e.to_string()))?;
+                match step {
+                    Step::Evaluate { x: expected, source: expected_source }
+                        if expected_source == *source
+                            && same_bits(&expected, x)
+                            && session.ticket() == *ticket => {}
+                    other => {
+                        return Err(diverged(format!(
+                            "the log starts {source} point {x:?} as episode {}, the loop hands \
+                             out {other:?} as episode {}",
+                            ticket + 1,
+                            session.ticket() + 1
+                        )))
+                    }
+                }
+                open_started = true;
+            }
+            Event::Abandoned { ticket } => {
+                if open_started && session.ticket() == *ticket {
+                    open_started = false;
+                }
+                session.abandon_ticket(*ticket).map_err(|e| diverged(e.to_string()))?;
+            }
+            Event::Observation { episode, ticket: Some(ticket), x, y, source, .. } => {
+                if session.episode() != *episode {
+                    return Err(diverged(format!("the loop is at episode {}", session.episode())));
+                }
+                let running = session.in_flight().iter().find(|f| f.ticket == *ticket);
+                let (expected, expected_source) = match (running, session.open_step()) {
+                    (Some(f), _) => (f.x.clone(), f.source),
+                    (None, Some(Step::Evaluate { x, source }))
+                        if open_started && session.ticket() == *ticket =>
+                    {
+                        open_started = false;
+                        (x, source)
+                    }
+                    _ => {
+                        return Err(diverged(format!(
+                            "the log observes episode {}, which the loop has not started",
+                            ticket + 1
+                        )))
+                    }
+                };
+                if expected_source != *source || !same_bits(&expected, x) {
+                    return Err(diverged(format!(
+                        "the log observes {source} point {x:?} for episode {}, the loop started \
+                         {expected_source} point {expected:?}",
+                        ticket + 1
+                    )));
+                }
+                session.tell_ticket(*ticket, *y).map_err(|e| diverged(e.to_string()))?;
+            }
+            Event::Observation { episode, ticket: None, x, y, source, .. } => {
                 if session.episode() != *episode {
                     return Err(diverged(format!("the loop is at episode {}", session.episode())));
                 }
@@ -73,6 +138,23 @@ pub fn replay(spec: &SessionSpec, events: &[LoggedEvent]) -> Result<InteractiveO
         }
     }
     Ok(session)
+}
+
+/// The points started and not observed, by ticket, as the log says.
+pub fn unobserved(events: &[LoggedEvent]) -> Vec<(usize, Vec<f64>)> {
+    let mut started = std::collections::BTreeMap::new();
+    for logged in events {
+        match &logged.event {
+            Event::Started { ticket, x, .. } => {
+                started.insert(*ticket, x.clone());
+            }
+            Event::Observation { ticket: Some(ticket), .. } | Event::Abandoned { ticket } => {
+                started.remove(ticket);
+            }
+            _ => {}
+        }
+    }
+    started.into_iter().collect()
 }
 
 /// The state after the last event: the snapshot if it agrees with the log, else a replay.
@@ -114,7 +196,7 @@ fn from_snapshot(
         .iter()
         .filter_map(|e| match &e.event {
             Event::Observation { x, y, source, .. } => Some((x, *y, *source)),
-            Event::Answer { .. } => None,
+            Event::Answer { .. } | Event::Started { .. } | Event::Abandoned { .. } => None,
         })
         .collect();
     let stored = session.optimizer().observations();
@@ -140,6 +222,21 @@ fn from_snapshot(
     if session.skipped() != skipped.as_slice() || session.proposal().interactions() != interactions
     {
         return Err("the snapshot's interactions differ from the log's".into());
+    }
+    // The points in flight (and the open one, if it was started) are the log's unobserved ones.
+    let mut running: Vec<(usize, Vec<f64>)> =
+        session.in_flight().iter().map(|f| (f.ticket, f.x.clone())).collect();
+    let unobserved = unobserved(events);
+    if let Some(Step::Evaluate { x, .. }) = session.open_step() {
+        if unobserved.iter().any(|(t, _)| *t == session.ticket()) {
+            running.push((session.ticket(), x));
+        }
+    }
+    running.sort_by_key(|(t, _)| *t);
+    let agrees = running.len() == unobserved.len()
+        && running.iter().zip(&unobserved).all(|(a, b)| a.0 == b.0 && same_bits(&a.1, &b.1));
+    if !agrees {
+        return Err("the snapshot's episodes in flight differ from the log's".into());
     }
     Ok(session)
 }

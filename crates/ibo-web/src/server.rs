@@ -4,7 +4,7 @@
 use crate::api::{self, App};
 use crate::driver::{Driver, Shared};
 use crate::error::{invalid, Error, Result, Setting};
-use crate::objective::SharedObjective;
+use crate::objective::{SharedConcurrent, SharedObjective};
 use crate::replay::{restore, Restored};
 use crate::spec::SpecRequest;
 use crate::sqlite::SqliteStore;
@@ -39,6 +39,11 @@ pub struct ServeOptions {
     pub handle_ctrl_c: bool,
     /// Where returns come from; `None` runs the task's own simulator.
     pub objective: Option<SharedObjective>,
+    /// Or several episodes at once from here (several robots); takes precedence.
+    pub concurrent: Option<SharedConcurrent>,
+    /// Episodes of the task's own simulator at once, on as many threads (default 1, the
+    /// paper's loop). Each start is then logged, and the page lists the episodes in flight.
+    pub workers: usize,
 }
 
 impl ServeOptions {
@@ -53,6 +58,8 @@ impl ServeOptions {
             body_limit: DEFAULT_BODY_LIMIT,
             handle_ctrl_c: false,
             objective: None,
+            concurrent: None,
+            workers: 1,
         }
     }
 
@@ -163,7 +170,16 @@ impl Server {
         let session_info = session_info(&spec, &task, &info, path, &restored)?;
         let (commands, receiver) = mpsc::channel();
         let objective = options.objective.clone();
-        let driver = Driver::new(session, Box::new(store), shared.clone(), receiver, objective)?;
+        let concurrent = options.concurrent.clone();
+        let driver = Driver::new(
+            session,
+            Box::new(store),
+            shared.clone(),
+            receiver,
+            objective,
+            concurrent,
+            options.workers,
+        )?;
         let driver = std::thread::Builder::new()
             .name("ibo-session".into())
             .spawn(move || driver.run())

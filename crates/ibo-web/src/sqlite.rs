@@ -474,6 +474,7 @@ mod tests {
     fn observation(episode: usize) -> Event {
         Event::Observation {
             episode,
+            ticket: None,
             x: vec![0.5; 15],
             y: 42.0,
             source: Source::Init,
@@ -625,6 +626,7 @@ mod tests {
             for episode in 0..5 {
                 let event = Event::Observation {
                     episode,
+                    ticket: None,
                     x: vec![0.5; 15],
                     y: 40.0 + episode as f64,
                     source: Source::Init,

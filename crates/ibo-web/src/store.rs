@@ -23,11 +23,33 @@ pub enum Event {
         /// The answer.
         feedback: Feedback,
     },
+    /// An evaluation of `x` from `source` went out while others run (a session with several
+    /// episodes in flight; a sequential session logs none): `ticket` numbers the episodes in
+    /// the order they started. Its observation names the same ticket. After a restart the
+    /// points started and not observed are evaluated again.
+    Started {
+        /// The episode's number in the order started.
+        ticket: usize,
+        /// The point.
+        x: Vec<f64>,
+        /// Where it came from.
+        source: Source,
+    },
+    /// The evaluation of episode `ticket` ([`Event::Started`]) will never report (it was lost
+    /// twice); the loop went on without it.
+    Abandoned {
+        /// The episode's number in the order started.
+        ticket: usize,
+    },
     /// Episode `episode` evaluated `x` (length `d`, user units) from `source` and observed the
     /// return `y` (return units); the rollout started from `seed`, and took `evaluation_ms`.
     Observation {
-        /// The episode.
+        /// The episode (the order observations were made).
         episode: usize,
+        /// The ticket of its [`Event::Started`] (absent in a sequential session, whose
+        /// tickets are its episodes).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        ticket: Option<usize>,
         /// The point.
         x: Vec<f64>,
         /// The return.
@@ -46,14 +68,17 @@ impl Event {
     pub fn episode(&self) -> usize {
         match self {
             Self::Answer { episode, .. } | Self::Observation { episode, .. } => *episode,
+            Self::Started { ticket, .. } | Self::Abandoned { ticket } => *ticket,
         }
     }
 
-    /// `answer` or `observation`, as stored.
+    /// `answer`, `started` or `observation`, as stored.
     pub fn kind(&self) -> &'static str {
         match self {
             Self::Answer { .. } => "answer",
             Self::Observation { .. } => "observation",
+            Self::Started { .. } => "started",
+            Self::Abandoned { .. } => "abandoned",
         }
     }
 }

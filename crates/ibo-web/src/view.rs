@@ -31,16 +31,22 @@ pub struct EpisodeRow {
 /// The rows of a log: one per observation, with the answer of its episode attached.
 pub fn rows(events: &[LoggedEvent]) -> Vec<EpisodeRow> {
     let mut rows: Vec<EpisodeRow> = Vec::new();
-    let mut answer: Option<(usize, Feedback)> = None;
+    // Answers by the ticket of their episode, until its observation: with episodes in flight,
+    // other observations come in between.
+    let mut answers: std::collections::BTreeMap<usize, Feedback> = Default::default();
     for logged in events {
         match &logged.event {
-            Event::Answer { episode, feedback } => answer = Some((*episode, feedback.clone())),
-            Event::Observation { episode, x, y, source, seed, evaluation_ms } => {
+            Event::Answer { episode, feedback } => {
+                answers.insert(*episode, feedback.clone());
+            }
+            Event::Started { .. } | Event::Abandoned { .. } => {}
+            Event::Observation { episode, ticket, x, y, source, seed, evaluation_ms } => {
                 let best_y = rows.last().map_or(*y, |r: &EpisodeRow| r.best_y.max(*y));
-                let feedback = match answer.take() {
-                    Some((e, feedback)) if e == *episode => Some(feedback),
-                    _ => None,
-                };
+                let feedback = answers.remove(&ticket.unwrap_or(*episode));
+                if ticket.is_none() {
+                    // A sequential log: an answer without its observation is stale.
+                    answers.clear();
+                }
                 rows.push(EpisodeRow {
                     episode: *episode,
                     source: *source,
@@ -137,6 +143,19 @@ pub struct Status {
     pub best: Option<BestView>,
     /// Increases with every change.
     pub revision: u64,
+    /// Episodes started and not yet observed, oldest first, when several run at once
+    /// (omitted when none).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub in_flight: Vec<InFlightView>,
+}
+
+/// An episode running beside others.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct InFlightView {
+    /// Its number in the order episodes were started (0-based).
+    pub episode: usize,
+    /// Its point.
+    pub x: Vec<f64>,
 }
 
 /// The best episode so far.
@@ -167,6 +186,7 @@ impl Status {
             interactions: rows.iter().filter(|r| r.source == Source::Dm).count(),
             best,
             revision,
+            in_flight: Vec::new(),
         }
     }
 }

@@ -434,3 +434,53 @@ fn slow_and_idle_connections_are_closed() {
     assert!(!closed_within(events, 12), "the event stream was closed while in use");
     server.shutdown();
 }
+
+/// `workers = 3`: the task's own rollouts on three threads. The session runs to its end with
+/// queries answered while episodes run; every episode is logged as started once before it is
+/// observed, its return is the task's at the episode's own seed (`evaluation_seed(seed,
+/// ticket)`), and the log replays to the same observations, bit for bit.
+#[test]
+fn workers_run_the_local_simulator_on_threads() {
+    let path = temp_session("workers");
+    let mut options = ServeOptions::new(path.clone(), small_request(12));
+    options.workers = 3;
+    let server = Server::start(options).unwrap();
+    let done = answer_until(server.address(), |s| s["status"]["phase"] == "finished");
+    server.shutdown();
+    assert_eq!(done["history"].as_array().unwrap().len(), 12);
+    assert!(done["status"].get("in_flight").is_none(), "nothing in flight at the end");
+    let store = SqliteStore::inspect(&path).unwrap();
+    let spec = store.spec().clone();
+    let task = spec.task().unwrap();
+    let events = store.events().unwrap();
+    let mut started = std::collections::BTreeMap::new();
+    let mut answers = 0;
+    for logged in &events {
+        match &logged.event {
+            ibo_web::Event::Started { ticket, x, .. } => {
+                assert!(started.insert(*ticket, x.clone()).is_none(), "ticket {ticket} twice");
+            }
+            ibo_web::Event::Observation { ticket, x, y, seed, .. } => {
+                let ticket = ticket.expect("a session with workers names the ticket");
+                assert_eq!(started.get(&ticket), Some(x), "observed before it started");
+                assert_eq!(*seed, ibo_web::evaluation_seed(spec.seed(), ticket));
+                let expected = task.episode_return(x, *seed).unwrap();
+                assert_eq!(y.to_bits(), expected.to_bits(), "ticket {ticket}");
+            }
+            ibo_web::Event::Answer { .. } => answers += 1,
+            ibo_web::Event::Abandoned { .. } => panic!("nothing is lost on threads"),
+        }
+    }
+    assert_eq!(started.len(), 12);
+    assert!(answers >= 2, "queries were asked: {answers}");
+    let replayed = ibo_web::replay(&spec, &events).unwrap();
+    let told: Vec<u64> =
+        replayed.optimizer().observations().iter().map(|o| o.y.to_bits()).collect();
+    let shown: Vec<u64> = done["history"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["y"].as_f64().unwrap().to_bits())
+        .collect();
+    assert_eq!(told, shown);
+}

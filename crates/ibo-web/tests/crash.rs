@@ -20,11 +20,50 @@ use std::process::{Child, Command, Stdio};
 const EPISODES: usize = 10;
 const CHILD_ENV: &str = "IBO_CRASH_CHILD_SESSION";
 
+/// Set in the child: three episodes at once, each taking `SLOW_MS` (the task's rollout
+/// after a sleep), on the session of [`parallel_request`].
+const PARALLEL_ENV: &str = "IBO_CRASH_CHILD_PARALLEL";
+const SLOW_MS: u64 = 700;
+const PARALLEL_EPISODES: usize = 12;
+
+/// Cartpole, 6 design points, a query every 4 episodes.
+fn parallel_request() -> ibo_web::SpecRequest {
+    ibo_web::SpecRequest {
+        episodes: Some(PARALLEL_EPISODES),
+        initial_points: Some(6),
+        metric: Some(ibo_interactive::MetricConfig::Regular { every: 4 }),
+        ..small_request(PARALLEL_EPISODES)
+    }
+}
+
+/// The task's rollout, `SLOW_MS` late: a robot episode.
+struct Slow(ibo_envs::Task);
+
+impl ibo_core::Objective for Slow {
+    fn evaluate(
+        &mut self,
+        x: &[f64],
+        context: &ibo_core::EvalContext,
+    ) -> Result<f64, ibo_core::ObjectiveError> {
+        std::thread::sleep(std::time::Duration::from_millis(SLOW_MS));
+        ibo_core::Objective::evaluate(&mut self.0, x, context)
+    }
+}
+
 /// In the child: serve the session file named by the environment until killed.
 #[test]
 fn child_server() {
     let Ok(path) = std::env::var(CHILD_ENV) else { return };
-    let options = ibo_web::ServeOptions::new(path.into(), small_request(EPISODES));
+    let parallel = std::env::var(PARALLEL_ENV).is_ok();
+    let request = if parallel { parallel_request() } else { small_request(EPISODES) };
+    let mut options = ibo_web::ServeOptions::new(path.into(), request.clone());
+    if parallel {
+        let task = request.build().unwrap().task().unwrap();
+        let copies: Vec<Box<dyn ibo_core::Objective + Send>> =
+            (0..3).map(|_| Box::new(Slow(task.clone())) as _).collect();
+        let threads = ibo_core::Threads::new(copies);
+        options.concurrent = Some(ibo_web::SharedConcurrent::new(Box::new(threads)));
+    }
     let server = ibo_web::Server::start(options).expect("the child server starts");
     println!("LISTENING {}", server.address());
     server.wait();
@@ -36,7 +75,15 @@ struct Running {
 }
 
 fn spawn(path: &std::path::Path) -> Running {
-    let mut child = Command::new(std::env::current_exe().unwrap())
+    spawn_with(path, false)
+}
+
+fn spawn_with(path: &std::path::Path, parallel: bool) -> Running {
+    let mut command = Command::new(std::env::current_exe().unwrap());
+    if parallel {
+        command.env(PARALLEL_ENV, "1");
+    }
+    let mut child = command
         .args(["--exact", "child_server", "--nocapture", "--test-threads", "1"])
         .env(CHILD_ENV, path)
         .stdout(Stdio::piped())
@@ -166,6 +213,66 @@ fn kill_9_loses_nothing_acknowledged_and_keeps_the_next_point() {
     }
     let sources: Vec<&str> = rows.iter().map(|r| r["source"].as_str().unwrap()).collect();
     assert_eq!(sources, ["init", "init", "init", "dm", "bo", "bo", "dm", "bo", "bo", "dm"]);
+}
+
+/// `kill -9` with three episodes in flight (three threads, each episode 0.7 s): on restart
+/// every observation shown before is there unchanged, the three points in flight are
+/// evaluated again (re-issued, not abandoned: the next three observations are exactly those
+/// points), the log holds a start for every episode, and each return is the task's at the
+/// episode's own seed, `evaluation_seed(seed, ticket)`.
+#[test]
+fn kill_9_with_three_episodes_in_flight_loses_nothing_and_reissues_them() {
+    if std::env::var(CHILD_ENV).is_ok() {
+        return;
+    }
+    let path = temp_session("crash-parallel");
+    let server = spawn_with(&path, true);
+    let before = answer_until(server.address, |s| {
+        s["history"].as_array().unwrap().len() >= 2
+            && s["status"]["in_flight"].as_array().is_some_and(|f| f.len() == 3)
+    });
+    kill_9(server);
+    let shown = history(&before);
+    let in_flight = before["status"]["in_flight"].as_array().unwrap().clone();
+
+    let server = spawn_with(&path, true);
+    let restarted = get(server.address, "/api/state").json();
+    assert_kept(&shown, &restarted);
+    let done = answer_until(server.address, |s| s["status"]["phase"] == "finished");
+    kill_9(server);
+    assert_kept(&shown, &done);
+    let rows = history(&done);
+    assert_eq!(rows.len(), PARALLEL_EPISODES);
+    // The three in flight at the kill come back next (the threads are free at the restart,
+    // and they were submitted first), in any order.
+    let next = &rows[shown.len()..shown.len() + 3];
+    assert_eq!(points(next), points(&in_flight), "the points in flight were not re-issued");
+
+    use ibo_web::SessionStore;
+    let store = ibo_web::SqliteStore::inspect(&path).unwrap();
+    let spec = store.spec().clone();
+    let task = spec.task().unwrap();
+    let events = store.events().unwrap();
+    let mut started = std::collections::BTreeMap::new();
+    for logged in &events {
+        match &logged.event {
+            ibo_web::Event::Started { ticket, x, .. } => {
+                assert!(started.insert(*ticket, x.clone()).is_none(), "ticket {ticket} twice");
+            }
+            ibo_web::Event::Observation { ticket, x, y, seed, .. } => {
+                let ticket = ticket.expect("a parallel session names the ticket");
+                assert_eq!(started.get(&ticket), Some(x), "observed before it started");
+                assert_eq!(*seed, ibo_web::evaluation_seed(spec.seed(), ticket));
+                let expected = task.episode_return(x, *seed).unwrap();
+                assert_eq!(y.to_bits(), expected.to_bits(), "ticket {ticket}");
+            }
+            _ => {}
+        }
+    }
+    assert_eq!(started.len(), PARALLEL_EPISODES, "every episode was started once");
+    // The resumed log replays to the same state, in flight and all.
+    let replayed = ibo_web::replay(&spec, &events).unwrap();
+    assert_eq!(replayed.optimizer().observations().len(), PARALLEL_EPISODES);
 }
 
 /// The ways a `-wal` file is found damaged after a crash.

@@ -145,3 +145,36 @@ pub fn scripted_answer(x_best: &[f64]) -> ibo_interactive::Feedback {
 pub fn x_best(state: &Value) -> Vec<f64> {
     serde_json::from_value(state["status"]["query"]["x_best"].clone()).unwrap()
 }
+
+/// Answers every query until `done(state)` holds (180 s at most) and returns that state.
+pub fn answer_until(address: SocketAddr, done: impl Fn(&Value) -> bool) -> Value {
+    let deadline = Instant::now() + Duration::from_secs(180);
+    loop {
+        let state = get(address, "/api/state").json();
+        if done(&state) {
+            return state;
+        }
+        if state["status"]["phase"] == "waiting" {
+            let response = post_json(
+                address,
+                "/api/answer",
+                &serde_json::json!({ "episode": state["status"]["query"]["episode"],
+                         "feedback": scripted_answer(&x_best(&state)) })
+                .to_string(),
+            );
+            // 409: the query moved on between the two requests.
+            assert!(matches!(response.status, 200 | 409), "{}", response.body);
+        }
+        assert!(Instant::now() < deadline, "timed out; last state {state}");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+pub fn points(values: &[Value]) -> Vec<Vec<u64>> {
+    let mut points: Vec<Vec<u64>> = values
+        .iter()
+        .map(|v| v["x"].as_array().unwrap().iter().map(|c| c.as_f64().unwrap().to_bits()).collect())
+        .collect();
+    points.sort();
+    points
+}
