@@ -453,6 +453,43 @@ test('a full session on a 390 px wide phone', async () => {
   }
 });
 
+test('three episodes at once (--workers 3): the page lists those in flight and takes answers while they run', async () => {
+  for (const viewport of [{ width: 1280, height: 1000 }, { width: 390, height: 844 }]) {
+    const session = join(scratch, `workers-${viewport.width}.sqlite`);
+    const { url, child } = await serve(['--env', 'cartpole', '--every', '4', '--init', '4', '--episodes', '14', '--workers', '3', '--session', session]);
+    const page = await context.newPage();
+    try {
+      await page.setViewportSize(viewport);
+      const problems = watch(page);
+      await page.goto(url);
+      const answered = await finishSession(page, async (p, query, n) => {
+        // The two episodes started before the query run beside it.
+        const status = await p.evaluate(() => window.ibo.status);
+        assert.equal(status.in_flight.length, 2, JSON.stringify(status));
+        const counter = await p.locator('#counter').textContent();
+        const listed = status.in_flight.map((f) => f.episode + 1).join(', ');
+        assert.ok(counter.includes(`in flight: episodes ${listed}`), counter);
+        assert.deepEqual(await layoutProblems(p), [], `layout at ${viewport.width} px`);
+        const dm = await p.evaluate(() => window.ibo.history.filter((r) => r.source === 'dm').length);
+        await dragSlider(p, n + 1, 0.8);
+        await p.locator('#evaluate').click();
+        await p.waitForFunction((e) => document.getElementById('result').textContent.includes(`Episode ${e + 1} runs your edit`), query.episode, { timeout: 30000 });
+        await p.waitForFunction((k) => window.ibo.history.filter((r) => r.source === 'dm').length > k, dm, { timeout: 30000 });
+      });
+      assert.ok(answered >= 2, `answered ${answered} queries`);
+      const final = await page.evaluate(() => ({ status: window.ibo.status, rows: window.ibo.history.length }));
+      assert.equal(final.rows, 14);
+      assert.equal(final.status.in_flight, undefined, 'nothing in flight at the end');
+      assert.ok(!(await page.locator('#counter').textContent()).includes('in flight'));
+      await page.screenshot({ path: join(artifacts, `workers-${viewport.width}-finished.png`), fullPage: true });
+      assert.deepEqual(problems, []);
+    } finally {
+      await page.close();
+      await stop(child);
+    }
+  }
+});
+
 test('a session in which every answer is a drag of the action curve', async () => {
   const session = join(scratch, 'drag.sqlite');
   const { url, child } = await serve(['--env', 'reacher', '--every', '3', '--init', '3', '--episodes', '10', '--session', session]);

@@ -61,6 +61,7 @@ fn label(condition: &Condition) -> String {
         Condition::Baseline(b) => format!("baseline {}", b.name().to_uppercase()),
         Condition::Interactive { mode, metric, .. } => format!("{mode} / {}", metric.name()),
         Condition::Strong => "baseline log-EI+polish (default)".into(),
+        Condition::InFlight { q, of } => format!("{}, {q} in flight", label(of)),
     }
 }
 

@@ -90,6 +90,14 @@ pub enum Condition {
         /// Its validated settings.
         settings: MetricConfig,
     },
+    /// `of` with `q` (at least 2) episodes in flight: the same condition on q robots. Each ask
+    /// counts the q - 1 episodes still running as pending; they come back in the order started.
+    InFlight {
+        /// Episodes at once.
+        q: usize,
+        /// The condition run so.
+        of: Box<Condition>,
+    },
 }
 
 impl Condition {
@@ -100,6 +108,7 @@ impl Condition {
             Self::Baseline(b) => format!("baseline-{}", b.name()),
             Self::Strong => "strong-log-ei".into(),
             Self::Interactive { mode, metric, .. } => format!("{mode}-{}", metric.name()),
+            Self::InFlight { q, of } => format!("{}-q{q}", of.name()),
         }
     }
 
@@ -109,10 +118,28 @@ impl Condition {
             Self::Baseline(b) => format!("baseline {}", b.name().to_uppercase()),
             Self::Strong => "log-EI + polishing (library default)".into(),
             Self::Interactive { mode, metric, .. } => format!("{mode} / {} IM", metric.name()),
+            Self::InFlight { q, of } => format!("{}, {q} in flight", of.label()),
         }
     }
 
-    /// The IBO mode, if interactive.
+    /// The condition without episodes in flight (itself, unless [`Condition::InFlight`]).
+    pub fn base(&self) -> &Condition {
+        match self {
+            Self::InFlight { of, .. } => of.base(),
+            other => other,
+        }
+    }
+
+    /// Episodes running at once (1: the paper's loop).
+    pub fn in_flight(&self) -> usize {
+        match self {
+            Self::InFlight { q, .. } => *q,
+            _ => 1,
+        }
+    }
+
+    /// The IBO mode, if interactive with one episode at a time (the paper's panels show
+    /// those; a condition with episodes in flight is a row of its own).
     pub fn mode(&self) -> Option<Mode> {
         match self {
             Self::Interactive { mode, .. } => Some(*mode),
@@ -120,7 +147,7 @@ impl Condition {
         }
     }
 
-    /// The metric, if interactive.
+    /// The metric, if interactive with one episode at a time.
     pub fn metric(&self) -> Option<MetricName> {
         match self {
             Self::Interactive { metric, .. } => Some(*metric),

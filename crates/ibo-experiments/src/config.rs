@@ -17,7 +17,8 @@
 //! [optimizer]                       # shared by every condition
 //! initial_points = 10               # quasi-random design points, >= 1
 //! candidates = 512                  # acquisition candidates per ask, >= 1
-//! # in_flight = 4                   # optional: episodes running at once (q robots), default 1
+//! # in_flight = 4                   # optional: episodes at once (q robots), default 1;
+//! #                                 # a list ([1, 4]) runs every condition at each
 //!
 //! [baselines]                       # non-interactive conditions
 //! acquisitions = ["ei", "pi", "ucb"]  # each on the paper's sampling scheme
@@ -88,20 +89,43 @@ pub struct RawOptimizer {
     pub initial_points: i64,
     /// Acquisition candidates per ask.
     pub candidates: i64,
-    /// Episodes running at once (the paper's loop: 1, the default). With q > 1 each ask counts
-    /// the q - 1 episodes still running as pending; the episodes come back in the order they
-    /// started, as q episodes of equal length on q robots would. Omitted when 1, so configs
-    /// stored before it existed are recognized on `--resume`.
-    #[serde(default = "one", skip_serializing_if = "is_one")]
-    pub in_flight: i64,
+    /// Episodes running at once (the paper's loop: 1, the default), or a list: every
+    /// condition is then run at each listed q, as conditions of their own
+    /// ([`Condition::InFlight`]). With q > 1 each ask counts the q - 1 episodes still running
+    /// as pending; the episodes come back in the order they started, as q episodes of equal
+    /// length on q robots would. Omitted when 1, so configs stored before it existed are
+    /// recognized on `--resume`.
+    #[serde(default, skip_serializing_if = "InFlightSetting::is_default")]
+    pub in_flight: InFlightSetting,
 }
 
-fn one() -> i64 {
-    1
+/// `optimizer.in_flight`: one q for every condition, or a list of them.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum InFlightSetting {
+    /// Every condition at this q.
+    One(i64),
+    /// Every condition at each q.
+    Each(Vec<i64>),
 }
 
-fn is_one(n: &i64) -> bool {
-    *n == 1
+impl Default for InFlightSetting {
+    fn default() -> Self {
+        Self::One(1)
+    }
+}
+
+impl InFlightSetting {
+    fn is_default(&self) -> bool {
+        *self == Self::One(1)
+    }
+
+    fn values(&self) -> Vec<i64> {
+        match self {
+            Self::One(q) => vec![*q],
+            Self::Each(qs) => qs.clone(),
+        }
+    }
 }
 
 /// `[baselines]`.
@@ -195,8 +219,6 @@ pub struct Experiment {
     pub initial_points: usize,
     /// Candidates per ask (>= 1).
     pub candidates: usize,
-    /// Episodes running at once (>= 1; 1 is the paper's sequential loop).
-    pub in_flight: usize,
     /// Every condition, baselines first, in the report's order.
     pub conditions: Vec<Condition>,
     /// The simulated DM.
@@ -245,8 +267,26 @@ impl Experiment {
             count("optimizer.initial_points", raw.optimizer.initial_points, "design points")?;
         let candidates =
             count("optimizer.candidates", raw.optimizer.candidates, "candidates per ask")?;
-        let in_flight =
-            count("optimizer.in_flight", raw.optimizer.in_flight, "episodes running at once")?;
+        let mut in_flight: Vec<usize> = Vec::new();
+        let listed = raw.optimizer.in_flight.values();
+        if listed.is_empty() {
+            return Err(bad(
+                "optimizer.in_flight",
+                "[]".into(),
+                "list at least one number of episodes at once (1 is the paper's loop)".into(),
+            ));
+        }
+        for (i, q) in listed.into_iter().enumerate() {
+            let key = match raw.optimizer.in_flight {
+                InFlightSetting::One(_) => "optimizer.in_flight".to_string(),
+                InFlightSetting::Each(_) => format!("optimizer.in_flight[{i}]"),
+            };
+            let q = count(&key, q, "episodes running at once")?;
+            if in_flight.contains(&q) {
+                return Err(bad(&key, q.to_string(), "listed twice; list each q once".into()));
+            }
+            in_flight.push(q);
+        }
 
         // The task and its representation.
         let task = ibo_envs::task(&raw.task.environment).map_err(|_| {
@@ -454,6 +494,17 @@ impl Experiment {
             ));
         }
 
+        // Every condition at each q: q = 1 is the condition itself.
+        let conditions: Vec<Condition> = conditions
+            .into_iter()
+            .flat_map(|condition| {
+                in_flight.iter().map(move |&q| match q {
+                    1 => condition.clone(),
+                    q => Condition::InFlight { q, of: Box::new(condition.clone()) },
+                })
+            })
+            .collect();
+
         // The simulated decision maker.
         let dm = &raw.decision_maker;
         if dm.dims < 1 || dm.dims as usize > dimension {
@@ -486,7 +537,6 @@ impl Experiment {
             runs,
             initial_points,
             candidates,
-            in_flight,
             conditions,
             decision_maker,
             problem,
@@ -535,7 +585,7 @@ impl Experiment {
             optimizer: RawOptimizer {
                 initial_points: initial_points as i64,
                 candidates: candidates as i64,
-                in_flight: 1,
+                in_flight: InFlightSetting::default(),
             },
             baselines: RawBaselines {
                 acquisitions: vec!["ei".into()],
@@ -562,7 +612,6 @@ impl Experiment {
             runs,
             initial_points,
             candidates,
-            in_flight: 1,
             conditions,
             decision_maker,
             problem,

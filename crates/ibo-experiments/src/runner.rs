@@ -294,6 +294,7 @@ pub fn optimizer_config(
     config.initial_points = experiment.initial_points;
     config.candidates = experiment.candidates;
     config.seed = seed;
+    let condition = condition.base();
     if *condition == Condition::Strong {
         return config; // the library defaults: log-EI, local candidates, polishing
     }
@@ -320,7 +321,7 @@ pub fn session_config(
     seed: u64,
 ) -> SessionConfig {
     let optimizer = optimizer_config(experiment, space, condition, seed);
-    match condition {
+    match condition.base() {
         Condition::Strong => SessionConfig::library_default(optimizer),
         Condition::Interactive { mode, settings, .. } => {
             SessionConfig::new(optimizer, *mode, settings.clone())
@@ -328,6 +329,7 @@ pub fn session_config(
         Condition::Baseline(_) => {
             SessionConfig::new(optimizer, Mode::Baseline, MetricConfig::regular())
         }
+        Condition::InFlight { .. } => unreachable!("base() is never InFlight"),
     }
 }
 
@@ -389,7 +391,7 @@ pub fn run_one(
     let seed = run_seed(experiment.seed(), run);
     let config = session_config(experiment, &space, condition, seed);
     let mut session = InteractiveOptimizer::new(config).map_err(|e| fail(e.into()))?;
-    let mut dm: Box<dyn DecisionMaker> = if condition.mode().is_some() {
+    let mut dm: Box<dyn DecisionMaker> = if condition.base().mode().is_some() {
         let settings = experiment.decision_maker;
         let dm = SimulatedDecisionMaker::builder(problem.x_ref())
             .dims(settings.dims)
@@ -403,9 +405,9 @@ pub fn run_one(
         Box::new(NoDecisionMaker)
     };
     let mut forward =
-        Forward { condition, in_flight: experiment.in_flight, run, started: Instant::now(), send };
+        Forward { condition, in_flight: condition.in_flight(), run, started: Instant::now(), send };
     // q episodes at once come back in the order started (InOrder), so runs stay reproducible.
-    let mut in_order = ibo_core::InOrder::new(objective, experiment.in_flight);
+    let mut in_order = ibo_core::InOrder::new(objective, condition.in_flight());
     let summary = ibo_interactive::run::run_concurrent(
         &mut session,
         &mut in_order,

@@ -151,7 +151,7 @@ fn numbers_do_not_depend_on_jobs() {
 fn episodes_in_flight_are_reproducible() {
     let config = TINY.replace("candidates = 32", "candidates = 32\nin_flight = 3");
     let experiment = Experiment::from_toml(&config, "in-flight.toml").unwrap();
-    assert_eq!(experiment.in_flight, 3);
+    assert!(experiment.conditions.iter().all(|c| c.in_flight() == 3));
     let (a, b, sequential) = (fresh_dir("flight-a"), fresh_dir("flight-b"), fresh_dir("flight-1"));
     run(&experiment, &a, &RunOptions::new(2)).unwrap();
     run(&experiment, &b, &RunOptions::new(1)).unwrap();
@@ -161,18 +161,62 @@ fn episodes_in_flight_are_reproducible() {
     assert_eq!(rows_a.len(), 5 * 2 * 12);
     let shaping: Vec<&str> = rows_a
         .iter()
-        .filter(|r| r.condition.name() == "shaping-regular" && r.run == 0)
+        .filter(|r| r.condition.name() == "shaping-regular-q3" && r.run == 0)
         .map(|r| r.source.name())
         .collect();
     let mut expected = vec!["init"; 4];
     expected.extend(["dm", "bo", "bo", "bo", "dm", "bo", "bo", "bo"]);
     assert_eq!(shaping, expected);
-    assert_eq!(rows_a[..4], rows_1[..4], "the same design");
-    assert_ne!(rows_a, rows_1, "three in flight ask other points than one");
+    let points = |rows: &[EpisodeRecord]| -> Vec<Vec<f64>> {
+        rows.iter().map(|r| r.parameters.clone()).collect()
+    };
+    assert_eq!(points(&rows_a[..4]), points(&rows_1[..4]), "the same design");
+    assert_ne!(points(&rows_a), points(&rows_1), "three in flight ask other points than one");
     let zero = TINY.replace("candidates = 32", "candidates = 32\nin_flight = 0");
     let error = Experiment::from_toml(&zero, "zero.toml").unwrap_err().to_string();
     assert!(error.contains("optimizer.in_flight"), "{error}");
-    for d in [a, b, sequential] {
+
+    // `in_flight = [1, 3]`: every condition at both, as conditions of their own; each is the
+    // run it is alone (the q = 1 rows are the sequential experiment's, the q = 3 rows the
+    // experiment above's).
+    let both = TINY.replace("candidates = 32", "candidates = 32\nin_flight = [1, 3]");
+    let both = Experiment::from_toml(&both, "both.toml").unwrap();
+    assert_eq!(both.conditions.len(), 10);
+    let names: Vec<String> = both.conditions.iter().take(2).map(|c| c.name()).collect();
+    assert_eq!(names, ["baseline-ei", "baseline-ei-q3"]);
+    assert_eq!(both.conditions[1].label(), "baseline EI, 3 in flight");
+    let mixed = fresh_dir("flight-both");
+    run(&both, &mixed, &RunOptions::new(2)).unwrap();
+    let rows_both = rows(&mixed);
+    let (mut one, mut three): (Vec<_>, Vec<_>) = (Vec::new(), Vec::new());
+    for row in rows_both {
+        if row.condition.in_flight() == 3 {
+            three.push(row);
+        } else {
+            one.push(row);
+        }
+    }
+    let key = |r: &EpisodeRecord| (r.condition.base().name(), r.run, r.episode);
+    let sorted = |mut rows: Vec<EpisodeRecord>| {
+        rows.sort_by_key(key);
+        rows.into_iter()
+            .map(|r| (key(&r), r.parameters, r.episode_return.to_bits()))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(sorted(one), sorted(rows_1.clone()));
+    assert_eq!(sorted(three), sorted(rows_a.clone()));
+    // The report lists the q = 3 conditions as rows of their own.
+    write_report(&mixed, &mixed).unwrap();
+    let report = std::fs::read_to_string(mixed.join("report.md")).unwrap();
+    assert!(report.contains("shaping / regular IM, 3 in flight"), "{report}");
+    for (bad, why) in [("[1, 1]", "listed twice"), ("[]", "at least one"), ("[1, 0]", "at least 1")]
+    {
+        let config =
+            TINY.replace("candidates = 32", &format!("candidates = 32\nin_flight = {bad}"));
+        let error = Experiment::from_toml(&config, "bad.toml").unwrap_err().to_string();
+        assert!(error.contains("optimizer.in_flight") && error.contains(why), "{bad}: {error}");
+    }
+    for d in [a, b, sequential, mixed] {
         std::fs::remove_dir_all(d).unwrap();
     }
 }

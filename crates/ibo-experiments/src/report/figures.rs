@@ -17,6 +17,7 @@ pub(crate) fn color(condition: &Condition) -> &'static str {
             MetricName::Regular => colors::REGULAR,
             MetricName::Improvement => colors::IMPROVEMENT,
         },
+        Condition::InFlight { of, .. } => color(of),
     }
 }
 

@@ -146,8 +146,11 @@ pub fn write_report(dir: &Path, out: &Path) -> Result<ReportFiles> {
             ),
         )?;
     }
-    let baselines: Vec<&(Condition, Vec<RunCurve>)> =
-        analysis.results.iter().filter(|(c, r)| c.mode().is_none() && !r.is_empty()).collect();
+    let baselines: Vec<&(Condition, Vec<RunCurve>)> = analysis
+        .results
+        .iter()
+        .filter(|(c, r)| c.mode().is_none() && c.in_flight() == 1 && !r.is_empty())
+        .collect();
     if !baselines.is_empty() {
         let series: Vec<Series> =
             baselines.iter().map(|(c, r)| curve(c, r, episodes, exp.runs)).collect();
