@@ -470,6 +470,7 @@ test('three episodes at once (--workers 3): the page lists those in flight and t
         const listed = status.in_flight.map((f) => f.episode + 1).join(', ');
         assert.ok(counter.includes(`in flight: episodes ${listed}`), counter);
         assert.deepEqual(await layoutProblems(p), [], `layout at ${viewport.width} px`);
+        if (n === 0) await p.screenshot({ path: join(artifacts, `workers-${viewport.width}-query.png`), fullPage: true });
         const dm = await p.evaluate(() => window.ibo.history.filter((r) => r.source === 'dm').length);
         await dragSlider(p, n + 1, 0.8);
         await p.locator('#evaluate').click();

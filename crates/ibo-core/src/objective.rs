@@ -241,9 +241,19 @@ impl Threads {
                     let job = queue.lock().map(|q| q.recv());
                     let Ok(Ok((x, context))) = job else { return };
                     let started = std::time::Instant::now();
-                    let outcome = match objective.evaluate(&x, &context) {
-                        Ok(y) => Outcome::Value(y),
-                        Err(error) => Outcome::Failed(error),
+                    // A panic is this point's failure (the run ends, saying so), not a
+                    // completion that never comes.
+                    let evaluated = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                        objective.evaluate(&x, &context)
+                    }));
+                    let outcome = match evaluated {
+                        Ok(Ok(y)) => Outcome::Value(y),
+                        Ok(Err(error)) => Outcome::Failed(error),
+                        Err(_) => Outcome::Failed(ObjectiveError::fatal(format!(
+                            "{} panicked while evaluating episode {}",
+                            objective.describe(),
+                            context.episode + 1
+                        ))),
                     };
                     let seconds = started.elapsed().as_secs_f64();
                     if report.send(Completion { x, context, outcome, seconds }).is_err() {
@@ -372,6 +382,14 @@ mod tests {
         assert!(matches!(first.outcome, Outcome::Value(y) if y.to_bits() == 1f64.to_bits()));
         assert!(matches!(second.outcome, Outcome::Value(y) if y.to_bits() == 10f64.to_bits()));
         assert!(threads.wait().is_err(), "nothing is running");
+        // A panicking evaluation comes back as a failure naming the episode.
+        let panics: Box<dyn Objective + Send> = Box::new(|_: &[f64]| -> f64 { panic!("boom") });
+        let mut threads = Threads::new(vec![panics]);
+        threads.submit(&[0.0], &EvalContext { episode: 4, seed: 0 }).unwrap();
+        match threads.wait().unwrap().outcome {
+            Outcome::Failed(error) => assert!(error.to_string().contains("episode 5"), "{error}"),
+            other => panic!("{other:?}"),
+        }
     }
 
     #[test]

@@ -143,7 +143,8 @@ pub struct EnvironmentNode {
     errors: Writer<StringMessage>,
     traces: Option<Writer<StringMessage>>,
     return_matches: Matches,
-    last: Option<(u64, f64)>,
+    /// The last episode served and its return (or the task's error), for repeated ids.
+    last: Option<(u64, std::result::Result<f64, String>)>,
     heartbeat: Option<Heartbeat>,
     parameters_topic: crate::topics::TopicName,
 }
@@ -225,7 +226,7 @@ impl EnvironmentNode {
     /// one of them was a new episode (not a repeat of the last one answered).
     pub fn take_parameters(&mut self) -> Result<bool> {
         let topic = self.parameters_topic.ros.clone();
-        let last = self.last.map(|(episode, _)| episode);
+        let last = self.last.as_ref().map(|(episode, _)| *episode);
         Ok(take_all(&mut self.parameters)
             .iter()
             .filter_map(|message| message.unframe(&topic).ok())
@@ -245,21 +246,30 @@ impl EnvironmentNode {
     }
 
     fn serve(&mut self, episode: u64, theta: &[f64]) -> Result<Served> {
-        if let Some((last, episode_return)) = self.last {
+        if let Some((last, outcome)) = self.last.clone() {
             if last == episode {
-                self.publish_return(episode, episode_return)?;
+                match outcome {
+                    Ok(episode_return) => self.publish_return(episode, episode_return)?,
+                    Err(message) => self.publish_error(episode, &message)?,
+                }
                 return Ok(Served::Repeated { episode });
             }
         }
-        let topics = self.node.topics().clone();
         if let Some(heartbeat) = &self.heartbeat {
             heartbeat.set(Some(episode));
         }
-        let result = self.task.evaluate(theta, self.seed);
+        let served = self.run_episode(episode, theta);
+        // Idle only once the reply is out, so the optimizer never reads "idle" while the
+        // reply is on its way and sends the episode again.
         if let Some(heartbeat) = &self.heartbeat {
             heartbeat.set(None);
         }
-        match result {
+        served
+    }
+
+    fn run_episode(&mut self, episode: u64, theta: &[f64]) -> Result<Served> {
+        let topics = self.node.topics().clone();
+        match self.task.evaluate(theta, self.seed) {
             Ok(rollout) => {
                 let episode_return = rollout.episode_return;
                 if let Some(traces) = &self.traces {
@@ -269,18 +279,24 @@ impl EnvironmentNode {
                     });
                     write(traces, StringMessage { data: text.to_string() }, &topics.trace)?;
                 }
-                self.last = Some((episode, episode_return));
+                self.last = Some((episode, Ok(episode_return)));
                 self.publish_return(episode, episode_return)?;
                 Ok(Served::Ran { episode, episode_return })
             }
             Err(error) => {
                 let message = error.to_string();
-                let text = json!({ "episode": episode, "error": message });
-                self.wait_for_optimizer();
-                write(&self.errors, StringMessage { data: text.to_string() }, &topics.error)?;
+                // A repeated id gets the same error, not a second run.
+                self.last = Some((episode, Err(message.clone())));
+                self.publish_error(episode, &message)?;
                 Ok(Served::Failed { episode, message })
             }
         }
+    }
+
+    fn publish_error(&mut self, episode: u64, message: &str) -> Result<()> {
+        let text = json!({ "episode": episode, "error": message });
+        self.wait_for_optimizer();
+        write(&self.errors, StringMessage { data: text.to_string() }, &self.node.topics().error)
     }
 
     fn publish_return(&mut self, episode: u64, episode_return: f64) -> Result<()> {

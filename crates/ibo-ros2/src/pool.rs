@@ -10,18 +10,28 @@
 //!   `[episode, theta..]` layout, from `NS/env/robot_1/parameters`. Returns and errors go to
 //!   the shared `NS/episode/return` and `NS/episode/error`, told apart by the episode id.
 //! - **The node without a name.** A node written against the shared topic alone (one node,
-//!   `[episode, theta..]` in on `NS/episode/parameters`, `[episode, J]` out) is one more slot,
-//!   used while it subscribes, exactly as [`crate::RemoteEnvironment`] uses it: re-sent when it
-//!   (re)subscribes and every `resend_interval`, and no return within `episode_timeout` ends
-//!   the run with [`Error::NoReturn`]. Every node without a name runs what is sent there, so
-//!   there is one such slot however many subscribe.
+//!   `[episode, theta..]` in on `NS/episode/parameters`, `[episode, J]` out) is a slot of its
+//!   own while no node has identified itself, used while it subscribes, exactly as
+//!   [`crate::RemoteEnvironment`] uses it: re-sent when it (re)subscribes and every
+//!   `resend_interval`, and no return within `episode_timeout` ends the run with
+//!   [`Error::NoReturn`]. Every node without a name runs what is sent there, so there is one
+//!   such slot however many subscribe. Once a named node is heard, the shared topic gets no
+//!   more episodes: a recorder or `ros2 topic echo` on it must not take work from the robots.
+//! - **Idle.** A named node gets an episode when it holds none of the pool's and its last
+//!   announce says `"episode": null`, so a node still busy with an episode of an earlier run
+//!   (a restarted optimizer) is left alone. An episode's clock (`episode_timeout`) starts
+//!   when its node first announces it.
 //! - **A node that dies or falls silent.** No announce for `node_timeout`, or no return within
-//!   `episode_timeout` from a node that keeps announcing, and the node counts as gone: its
-//!   episode is handed to the next idle node once ([`Outcome::Reissued`], same episode id, so
-//!   a late return from the first node is as good as one from the second), and abandoned if it
-//!   is lost a second time ([`Outcome::Abandoned`]). A gone node that announces again is used
-//!   again. A node that announces it is idle while it holds an episode (it restarted) gets the
-//!   episode again at once.
+//!   `episode_timeout` of the episode's start while the node keeps announcing (it hangs), and
+//!   the node counts as gone: its episode is handed to the next idle node once
+//!   ([`Outcome::Reissued`], same episode id, so a late return from the first node is as good
+//!   as one from the second), passing over the node that lost it while another is idle, and
+//!   abandoned if it is lost a second time ([`Outcome::Abandoned`]). A gone node is used again
+//!   once it announces that it is idle. A node that announces it is idle while it holds an
+//!   episode (it restarted) gets the episode again at once.
+//! - **Time away.** The pool reads its topics while the run loop waits for an evaluation (and
+//!   on every submission). Time the loop spends elsewhere, such as waiting for the DM's
+//!   answer, counts neither as a node's silence nor as an episode's time.
 //! - **Nothing twice.** An episode completes once: later replies with its id are counted in
 //!   [`EnvironmentPool::ignored_replies`] and dropped.
 
@@ -93,8 +103,11 @@ struct Running {
     context: EvalContext,
     target: Target,
     attempts: u32,
+    /// When it was sent, or when its node first announced it (the episode's clock).
     sent: Instant,
     last_sent: Instant,
+    /// Whether its node has announced it (then `sent` is when it started there).
+    announced: bool,
     message: Float64MultiArray,
 }
 
@@ -104,6 +117,8 @@ struct Queued {
     x: Vec<f64>,
     context: EvalContext,
     attempts: u32,
+    /// The node that lost it, passed over while another is idle.
+    avoid: Option<Target>,
 }
 
 /// An identified node as last heard.
@@ -112,6 +127,8 @@ struct Known {
     topic: TopicName,
     matches: Matches,
     heard: Instant,
+    /// The episode it last announced (`None`: idle).
+    announced: Option<u64>,
     gone: bool,
 }
 
@@ -144,6 +161,8 @@ pub struct EnvironmentPool {
     /// Since when no slot at all (no node subscribed, no identified node alive) was there
     /// while episodes waited.
     no_slot_since: Option<Instant>,
+    /// The last time the pool looked at the topics.
+    last_pump: Instant,
     run: u64,
     counter: u64,
     ignored: usize,
@@ -189,6 +208,7 @@ impl EnvironmentPool {
             running: Vec::new(),
             ready: VecDeque::new(),
             no_slot_since: None,
+            last_pump: Instant::now(),
             run,
             counter: 0,
             ignored: 0,
@@ -219,9 +239,25 @@ impl EnvironmentPool {
     /// Handles everything that arrived and sends waiting episodes to idle nodes; completions
     /// go to the ready queue.
     fn pump(&mut self) -> Result<()> {
-        self.read_announces()?;
+        // Time spent away from the pool (a query to the DM, the optimizer's ask) is no
+        // node's silence and no episode's delay: the clocks skip it.
+        let gap = self.last_pump.elapsed();
+        self.last_pump = Instant::now();
+        if gap > HEARTBEAT {
+            for known in self.nodes.values_mut() {
+                known.heard = (known.heard + gap).min(self.last_pump);
+            }
+            for r in &mut self.running {
+                r.sent = (r.sent + gap).min(self.last_pump);
+            }
+            if let Some(since) = &mut self.no_slot_since {
+                *since = (*since + gap).min(self.last_pump);
+            }
+        }
+        // Returns first: a node that just finished announces itself idle after its reply.
         self.read_errors();
         self.read_returns()?;
+        self.read_announces()?;
         self.check_nodes();
         self.resend()?;
         self.dispatch()
@@ -255,6 +291,7 @@ impl EnvironmentPool {
                     topic,
                     matches: Matches::default(),
                     heard: Instant::now(),
+                    announced: announce.episode,
                     gone: false,
                 };
                 self.nodes.insert(name.clone(), known);
@@ -262,7 +299,10 @@ impl EnvironmentPool {
             }
             let known = self.nodes.get_mut(&name).expect("inserted");
             known.heard = Instant::now();
-            if known.gone {
+            known.announced = announce.episode;
+            // A gone node is used again once it says it is idle (a hung one keeps announcing
+            // the episode it hangs on).
+            if known.gone && announce.episode.is_none() {
                 known.gone = false;
                 self.events.push(Event::Joined { node: name.clone(), again: true });
             }
@@ -270,7 +310,12 @@ impl EnvironmentPool {
             // restarted or missed the message: send it again, at most once per heartbeat.
             let target = Target::Named(name.clone());
             if let Some(r) = self.running.iter_mut().find(|r| r.target == target) {
-                if announce.episode != Some(r.episode) && r.last_sent.elapsed() >= HEARTBEAT {
+                if announce.episode == Some(r.episode) && !r.announced {
+                    // It started there now: its clock starts now.
+                    r.announced = true;
+                    r.sent = Instant::now();
+                }
+                if announce.episode.is_none() && r.last_sent.elapsed() >= HEARTBEAT {
                     write(&known.writer, r.message.clone(), &known.topic)?;
                     r.last_sent = Instant::now();
                     self.events.push(Event::Resent { episode: r.episode, new_subscriber: false });
@@ -308,7 +353,9 @@ impl EnvironmentPool {
                     continue;
                 }
             };
-            let Some(r) = self.take_running(framed.episode) else {
+            let Some(r) =
+                self.take_running(framed.episode).or_else(|| self.take_queued(framed.episode))
+            else {
                 self.ignore(framed.episode);
                 continue;
             };
@@ -371,6 +418,7 @@ impl EnvironmentPool {
                     x: r.x.clone(),
                     context: r.context,
                     attempts: r.attempts,
+                    avoid: Some(r.target.clone()),
                 };
                 self.queue.push_front(queued);
                 self.complete(r, Outcome::Reissued(error));
@@ -424,17 +472,21 @@ impl EnvironmentPool {
         let topics = self.node.topics().clone();
         let busy =
             |running: &[Running], target: &Target| running.iter().any(|r| &r.target == target);
+        // Idle: heard from, not gone, holding nothing of ours and saying it runs nothing.
         let mut idle: Vec<Target> = self
             .nodes
             .iter()
-            .filter(|(_, k)| !k.gone)
+            .filter(|(_, k)| !k.gone && k.announced.is_none())
             .map(|(n, _)| Target::Named(n.clone()))
             .filter(|t| !busy(&self.running, t))
             .collect();
-        if self.shared_matches.current > 0 && !busy(&self.running, &Target::Shared) {
+        // The shared topic is a slot only while no node has identified itself: a recorder or
+        // `ros2 topic echo` on it must not take episodes from named robots.
+        let shared = self.nodes.is_empty() && self.shared_matches.current > 0;
+        if shared && !busy(&self.running, &Target::Shared) {
             idle.push(Target::Shared);
         }
-        let any_slot = self.shared_matches.current > 0 || self.nodes.values().any(|k| !k.gone);
+        let any_slot = shared || self.nodes.values().any(|k| !k.gone);
         if any_slot || self.queue.is_empty() {
             self.no_slot_since = None;
         } else {
@@ -451,8 +503,11 @@ impl EnvironmentPool {
                 });
             }
         }
-        for target in idle {
+        while !idle.is_empty() {
             let Some(queued) = self.queue.pop_front() else { break };
+            // The node that lost this episode only if no other is idle.
+            let at = idle.iter().position(|t| Some(t) != queued.avoid.as_ref()).unwrap_or(0);
+            let target = idle.remove(at);
             let message = Float64MultiArray::framed(queued.episode, &queued.x, PARAMETERS_LABEL);
             match &target {
                 Target::Shared => write(&self.shared, message.clone(), &topics.parameters)?,
@@ -470,10 +525,31 @@ impl EnvironmentPool {
                 attempts: queued.attempts + 1,
                 sent: now,
                 last_sent: now,
+                announced: false,
                 message,
             });
         }
         Ok(())
+    }
+
+    /// A late return of an episode handed back to the queue (its node counted as gone) counts
+    /// as well: the episode leaves the queue.
+    fn take_queued(&mut self, episode: u64) -> Option<Running> {
+        let i = self.queue.iter().position(|q| q.episode == episode)?;
+        let q = self.queue.remove(i)?;
+        let now = Instant::now();
+        let message = Float64MultiArray::framed(q.episode, &q.x, PARAMETERS_LABEL);
+        Some(Running {
+            episode: q.episode,
+            x: q.x,
+            context: q.context,
+            target: Target::Shared,
+            attempts: q.attempts,
+            sent: now,
+            last_sent: now,
+            announced: false,
+            message,
+        })
     }
 
     fn take_running(&mut self, episode: u64) -> Option<Running> {
@@ -518,8 +594,14 @@ impl ConcurrentObjective for EnvironmentPool {
         }
         let episode = (self.run << COUNTER_BITS) + self.counter;
         self.counter += 1;
-        self.queue.push_back(Queued { episode, x: x.to_vec(), context: *context, attempts: 0 });
-        self.dispatch().map_err(ObjectiveError::fatal)
+        self.queue.push_back(Queued {
+            episode,
+            x: x.to_vec(),
+            context: *context,
+            attempts: 0,
+            avoid: None,
+        });
+        self.pump().map_err(ObjectiveError::fatal)
     }
 
     fn wait(&mut self) -> std::result::Result<Completion, ObjectiveError> {

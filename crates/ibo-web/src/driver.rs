@@ -168,6 +168,8 @@ struct Link {
     concurrent: bool,
     /// The tickets logged as started.
     started: std::collections::BTreeSet<usize>,
+    /// Points of a restored session still to be submitted again (already logged).
+    resubmitting: usize,
 }
 
 impl Link {
@@ -346,17 +348,17 @@ impl Observer for Recorder {
         source: Source,
     ) -> std::result::Result<(), ObserverError> {
         let mut link = self.0.borrow_mut();
-        // The open step is being started (a point in flight submitted again after a restart
-        // is not: it was logged before).
-        let opening = matches!(session.open_step(), Some(Step::Evaluate { x: open, .. })
-            if open.iter().zip(x).all(|(a, b)| a.to_bits() == b.to_bits()));
-        let ticket = session.ticket();
-        if link.concurrent && opening && !link.started.contains(&ticket) {
-            let event = Event::Started { ticket, x: x.to_vec(), source };
-            link.commit(&event, session).map_err(Box::new)?;
-            link.started.insert(ticket);
-        }
-        if link.concurrent && opening {
+        // The run loop first submits the points a restored session holds in flight (logged
+        // when they started), then starts the open step, whose ticket is `session.ticket()`.
+        if link.resubmitting > 0 {
+            link.resubmitting -= 1;
+        } else if link.concurrent {
+            let ticket = session.ticket();
+            if !link.started.contains(&ticket) {
+                let event = Event::Started { ticket, x: x.to_vec(), source };
+                link.commit(&event, session).map_err(Box::new)?;
+                link.started.insert(ticket);
+            }
             let view = InFlightView { episode: ticket, x: x.to_vec() };
             link.shared.view.write().expect("view lock").in_flight.insert(ticket, view);
         }
@@ -375,6 +377,12 @@ impl Observer for Recorder {
         episode: &Episode,
     ) -> std::result::Result<Flow, ObserverError> {
         let mut link = self.0.borrow_mut();
+        if link.concurrent && matches!(session.open_step(), Some(Step::Query(_))) {
+            // The server stops with a query open while episodes were in flight: the query was
+            // opened before these values were told, which the log cannot say. They are not
+            // recorded; their starts are, so a restart runs them again.
+            return Ok(Flow::Break(()));
+        }
         let evaluation_ms = episode.evaluation_seconds * 1e3;
         let event = Event::Observation {
             episode: episode.episode,
@@ -485,6 +493,7 @@ impl Driver {
             answers,
             concurrent: concurrent_log,
             started,
+            resubmitting: 0,
         };
         Ok(Self { spec, task, session, link, objective, concurrent, workers })
     }
@@ -494,7 +503,7 @@ impl Driver {
     pub fn run(self) {
         let Self { spec, mut task, mut session, link, mut objective, mut concurrent, workers } =
             self;
-        let link = Rc::new(RefCell::new(link));
+        let link = Rc::new(RefCell::new(Link { resubmitting: session.in_flight().len(), ..link }));
         let mut dm = WebDecisionMaker(link.clone());
         let mut recorder = Recorder(link.clone());
         let mut threads = None;

@@ -13,7 +13,7 @@
 use crate::error::{Error, Result};
 use crate::spec::SessionSpec;
 use crate::store::{Event, LoggedEvent, Snapshot};
-use ibo_interactive::{Feedback, InteractiveOptimizer, Step};
+use ibo_interactive::{Feedback, InteractiveOptimizer, Source, Step};
 
 /// How [`restore`] rebuilt the state.
 #[derive(Debug, Clone, PartialEq)]
@@ -209,15 +209,22 @@ fn from_snapshot(
     if !agrees {
         return Err("the snapshot's observations differ from the log's".into());
     }
-    let (mut skipped, mut interactions) = (Vec::new(), 0);
+    let concurrent = events.iter().any(|e| matches!(e.event, Event::Started { .. }));
+    let (mut skipped, mut interactions) = (Vec::new(), 0usize);
     for logged in events {
         if let Event::Answer { episode, feedback } = &logged.event {
             if *feedback == Feedback::Skip {
                 skipped.push(*episode);
-            } else if *episode < observations.len() {
+            } else if concurrent || *episode < observations.len() {
                 interactions += 1;
             }
         }
+    }
+    // With episodes in flight an answer counts once its point goes in flight (or is told):
+    // every answer but the one whose point is still the open step.
+    if concurrent && matches!(session.open_step(), Some(Step::Evaluate { source: Source::Dm, .. }))
+    {
+        interactions = interactions.saturating_sub(1);
     }
     if session.skipped() != skipped.as_slice() || session.proposal().interactions() != interactions
     {

@@ -483,4 +483,43 @@ fn workers_run_the_local_simulator_on_threads() {
         .map(|r| r["y"].as_f64().unwrap().to_bits())
         .collect();
     assert_eq!(told, shown);
+    // The stored snapshot agrees with the log, in flight and interactions: no replay needed.
+    let snapshot = store.snapshot().unwrap();
+    let (_, how) = ibo_web::restore(&spec, &events, snapshot.as_ref()).unwrap();
+    assert!(matches!(how, ibo_web::Restored::Snapshot { .. }), "{how:?}");
+}
+
+/// The server stops with a query open and two episodes in flight (`workers = 3`): the values
+/// told while stopping are not recorded (the query was opened before them), so the log
+/// replays, and the restarted server runs the two again, asks the same query and finishes.
+#[test]
+fn a_stop_with_a_query_open_and_episodes_in_flight_resumes_the_same_query() {
+    let path = temp_session("workers-stop");
+    let start = || {
+        let mut options = ServeOptions::new(path.clone(), small_request(12));
+        options.workers = 3;
+        Server::start(options).unwrap()
+    };
+    let server = start();
+    let first = wait_for_query(server.address());
+    let shown = first["history"].as_array().unwrap().len();
+    assert_eq!(first["status"]["in_flight"].as_array().unwrap().len(), 2, "{first}");
+    server.shutdown();
+    let store = SqliteStore::inspect(&path).unwrap();
+    let events = store.events().unwrap();
+    let observed =
+        events.iter().filter(|e| matches!(e.event, ibo_web::Event::Observation { .. })).count();
+    assert_eq!(observed, shown, "nothing told while stopping was recorded");
+    let replayed = ibo_web::replay(store.spec(), &events).unwrap();
+    let open = matches!(replayed.open_step(), Some(ibo_interactive::Step::Evaluate { .. }));
+    assert_eq!(replayed.in_flight().len() + usize::from(open), 2, "two started, not observed");
+    drop(store);
+    let server = start();
+    let again = wait_for_query(server.address());
+    assert_eq!(again["status"]["query"], first["status"]["query"], "another query");
+    assert_eq!(again["history"], first["history"]);
+    assert_eq!(again["status"]["in_flight"], first["status"]["in_flight"], "the two run again");
+    let done = answer_until(server.address(), |s| s["status"]["phase"] == "finished");
+    assert_eq!(done["history"].as_array().unwrap().len(), 12);
+    server.shutdown();
 }
