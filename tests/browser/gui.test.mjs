@@ -474,14 +474,19 @@ test('three episodes at once (--workers 3): the page lists those in flight and t
         const dm = await p.evaluate(() => window.ibo.history.filter((r) => r.source === 'dm').length);
         await dragSlider(p, n + 1, 0.8);
         await p.locator('#evaluate').click();
-        await p.waitForFunction((e) => document.getElementById('result').textContent.includes(`Episode ${e + 1} runs your edit`), query.episode, { timeout: 30000 });
+        // Acknowledged once saved; the box then reports the episode's return when it is back.
         await p.waitForFunction((k) => window.ibo.history.filter((r) => r.source === 'dm').length > k, dm, { timeout: 30000 });
+        await p.waitForFunction(() => /Episode \d+ ran your edit: return/.test(document.getElementById('result').textContent), null, { timeout: 30000 });
       });
       assert.ok(answered >= 2, `answered ${answered} queries`);
       const final = await page.evaluate(() => ({ status: window.ibo.status, rows: window.ibo.history.length }));
       assert.equal(final.rows, 14);
       assert.equal(final.status.in_flight, undefined, 'nothing in flight at the end');
       assert.ok(!(await page.locator('#counter').textContent()).includes('in flight'));
+      // Each answer moved one slider of the best policy the query showed.
+      const moved = await page.locator('#history tr.dm').allTextContents();
+      assert.equal(moved.length, answered);
+      for (const text of moved) assert.ok(text.includes('1 moved'), text);
       await page.screenshot({ path: join(artifacts, `workers-${viewport.width}-finished.png`), fullPage: true });
       assert.deepEqual(problems, []);
     } finally {

@@ -762,7 +762,8 @@ function answerText(row) {
   if (!f) return '';
   if (f.kind === 'skip') return 'skipped';
   const parts = [f.kind];
-  const before = bestBefore(row.episode);
+  // With episodes in flight the query showed the best of those observed when it was answered.
+  const before = bestBefore(row.asked_after ?? row.episode);
   if (f.x_user && before) {
     const moved = f.x_user.filter((v, i) => Math.abs(v - before.x[i]) > 1e-12).length;
     parts.push(`${moved} moved`);
@@ -985,8 +986,10 @@ async function submit(answer) {
       app.outcome = { episode, skipped: true };
       setMessage('');
     } else if (!outcome.row) {
-      // Several episodes in flight: the answer is saved, its episode runs beside the others.
-      app.outcome = { episode, skipped: false, running: true };
+      // Several episodes in flight: the answer is saved, its episode runs beside the others
+      // (its row may already have come on the event stream).
+      const back = app.history.find((r) => r.ticket === episode);
+      app.outcome = back ? { episode: back.episode, skipped: false, y: back.y, best: Math.max(back.y, back.best_y) } : { episode, skipped: false, running: true };
       setMessage('');
     } else {
       const row = outcome.row;
@@ -1049,7 +1052,8 @@ function applyStatus(status) {
   pill.className = 'pill ' + (status.phase === 'starting' ? 'running' : status.phase);
   ui.counter.textContent = `${status.completed} of ${status.budget} episodes done · ${status.interactions} ran your edits` +
     (status.best ? ` · best return ${fmt(status.best.y)}` : '') +
-    (status.in_flight && status.in_flight.length ? ` · in flight: episode${status.in_flight.length > 1 ? 's' : ''} ${status.in_flight.map((f) => f.episode + 1).join(', ')}` : '');
+    (status.in_flight && status.in_flight.length ? ` · in flight: episode${status.in_flight.length > 1 ? 's' : ''} ${status.in_flight.map((f) => f.episode + 1).join(', ')}` +
+      (status.phase === 'waiting' ? ' (their returns are recorded after your answer)' : '') : '');
   ui.instructions.classList.toggle('waiting', status.phase === 'waiting');
   const metric = describeMetric(s.metric);
   // A query this tab had open closed without this tab's answer: another tab answered it.
@@ -1154,6 +1158,10 @@ function connect() {
     const d = JSON.parse(e.data);
     if (d.row.episode === app.history.length) app.history.push(d.row);
     else if (d.row.episode > app.history.length) { resync(); return; }
+    // The episode of an answer acknowledged while episodes were in flight came back.
+    if (app.outcome && app.outcome.running && d.row.ticket === app.outcome.episode) {
+      app.outcome = { episode: d.row.episode, skipped: false, y: d.row.y, best: Math.max(d.row.y, d.row.best_y) };
+    }
     applyStatus(d.status);
   });
   events.addEventListener('resync', () => resync());

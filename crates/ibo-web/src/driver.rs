@@ -160,8 +160,9 @@ struct Link {
     store: Box<dyn SessionStore>,
     commands: Receiver<Command>,
     pending: Option<PendingReply>,
-    /// The committed answers by ticket, each shown with its observation.
-    answers: std::collections::BTreeMap<usize, Feedback>,
+    /// The committed answers by ticket, each shown with its observation, with the number of
+    /// episodes observed when it was given.
+    answers: std::collections::BTreeMap<usize, (Feedback, usize)>,
     /// Several episodes in flight (or a log that had them): every start is logged
     /// ([`Event::Started`]) and an answer is acknowledged once committed, not once its
     /// episode is.
@@ -325,7 +326,8 @@ impl Observer for Recorder {
             link.reply(Err(Rejection::Unavailable(error.to_string())));
             return Err(Box::new(error));
         }
-        link.answers.insert(episode, feedback.clone());
+        let observed = link.shared.view.read().expect("view lock").history.len();
+        link.answers.insert(episode, (feedback.clone(), observed));
         if *feedback == Feedback::Skip || link.concurrent {
             // The page reads the state right after the reply: it must no longer show the query.
             // With episodes in flight the answer's episode runs beside others: its row follows
@@ -405,12 +407,14 @@ impl Observer for Recorder {
             let view = link.shared.view.read().expect("view lock");
             view.history.last().map_or(episode.y, |r| r.best_y.max(episode.y))
         };
-        let feedback = link.answers.remove(&episode.ticket);
+        let answer = link.answers.remove(&episode.ticket);
         if !link.concurrent {
             link.answers.clear();
         }
+        let asked_after = if link.concurrent { answer.as_ref().map(|a| a.1) } else { None };
+        let feedback = answer.map(|a| a.0);
         link.shared.view.write().expect("view lock").in_flight.remove(&episode.ticket);
-        let row = EpisodeRow { best_y, feedback, ..row };
+        let row = EpisodeRow { best_y, feedback, asked_after, ..row };
         let next = Phase::Running { episode: episode.episode + 1, source: None, x: None };
         link.shared.publish(next, Some(row.clone()));
         if link.pending.as_ref().is_some_and(|p| p.episode == episode.ticket) {
@@ -468,7 +472,13 @@ impl Driver {
                         if !tell_apart {
                             answers = std::collections::BTreeMap::new();
                         }
-                        answers.insert(*episode, feedback.clone());
+                        let observed = view
+                            .events
+                            .iter()
+                            .take_while(|e| e.seq < logged.seq)
+                            .filter(|e| matches!(e.event, Event::Observation { .. }))
+                            .count();
+                        answers.insert(*episode, (feedback.clone(), observed));
                     }
                     Event::Started { ticket, .. } => {
                         started.insert(*ticket);

@@ -26,6 +26,14 @@ pub struct EpisodeRow {
     pub evaluation_ms: f64,
     /// Commit time, ms since the Unix epoch.
     pub recorded_at_ms: i64,
+    /// With several episodes in flight: the episode's number in the order started (0-based;
+    /// a query's `episode` is this number). Omitted in a sequential session.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ticket: Option<usize>,
+    /// With several episodes in flight and an answer: how many episodes were observed when
+    /// the DM answered (the query showed the best of those). Omitted otherwise.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub asked_after: Option<usize>,
 }
 
 /// The rows of a log: one per observation, with the answer of its episode attached.
@@ -33,16 +41,18 @@ pub fn rows(events: &[LoggedEvent]) -> Vec<EpisodeRow> {
     let mut rows: Vec<EpisodeRow> = Vec::new();
     // Answers by the ticket of their episode, until its observation: with episodes in flight,
     // other observations come in between.
-    let mut answers: std::collections::BTreeMap<usize, Feedback> = Default::default();
+    let mut answers: std::collections::BTreeMap<usize, (Feedback, usize)> = Default::default();
     for logged in events {
         match &logged.event {
             Event::Answer { episode, feedback } => {
-                answers.insert(*episode, feedback.clone());
+                answers.insert(*episode, (feedback.clone(), rows.len()));
             }
             Event::Started { .. } | Event::Abandoned { .. } => {}
             Event::Observation { episode, ticket, x, y, source, seed, evaluation_ms } => {
                 let best_y = rows.last().map_or(*y, |r: &EpisodeRow| r.best_y.max(*y));
-                let feedback = answers.remove(&ticket.unwrap_or(*episode));
+                let answer = answers.remove(&ticket.unwrap_or(*episode));
+                let asked_after = ticket.and(answer.as_ref().map(|a| a.1));
+                let feedback = answer.map(|a| a.0);
                 if ticket.is_none() {
                     // A sequential log: an answer without its observation is stale.
                     answers.clear();
@@ -57,6 +67,8 @@ pub fn rows(events: &[LoggedEvent]) -> Vec<EpisodeRow> {
                     seed: *seed,
                     evaluation_ms: *evaluation_ms,
                     recorded_at_ms: logged.recorded_at_ms,
+                    ticket: *ticket,
+                    asked_after,
                 });
             }
         }
