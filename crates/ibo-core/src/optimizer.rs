@@ -871,8 +871,11 @@ pub const DEFAULT_REFIT_GROWTH: f64 = 0.02;
 
 /// The smallest distance (Euclidean, unit cube) between a new ask and a pending point. With
 /// the believer fantasy, the acquisition near a pending point can stay the highest up to
-/// rounding, and a batch would evaluate one point twice.
-pub const PENDING_SEPARATION: f64 = 1e-3;
+/// rounding, and a batch would evaluate one point twice; a little farther, a point tells
+/// little that the pending one will not. Chosen by `tools/peers/batch.py` (q = 4, 10 seeds,
+/// 60 evaluations; docs/results/workers.md) among 1e-3, 0.02, 0.05 and 0.1: 0.02 gave the
+/// smallest geometric mean of the regret ratios to sequential on both schedules.
+pub const PENDING_SEPARATION: f64 = 0.02;
 
 /// Two points closer than this in every unit-cube coordinate are the same observation.
 pub const DUPLICATE_TOLERANCE: f64 = 1e-9;
