@@ -462,17 +462,20 @@ test('three episodes at once (--workers 3): the page lists those in flight and t
       await page.setViewportSize(viewport);
       const problems = watch(page);
       await page.goto(url);
+      const shownBest = new Map(); // query episode (ticket) -> the best policy it showed
       const answered = await finishSession(page, async (p, query, n) => {
+        shownBest.set(query.episode, query.x_best);
         // The two episodes started before the query run beside it.
         const status = await p.evaluate(() => window.ibo.status);
         assert.equal(status.in_flight.length, 2, JSON.stringify(status));
         const counter = await p.locator('#counter').textContent();
         const listed = status.in_flight.map((f) => f.episode + 1).join(', ');
         assert.ok(counter.includes(`in flight: episodes ${listed}`), counter);
+        const dm = await p.evaluate(() => window.ibo.history.filter((r) => r.source === 'dm').length);
+        await p.locator('#parameters tbody tr').nth(n + 1).scrollIntoViewIfNeeded();
+        await dragSlider(p, n + 1, 0.8);
         assert.deepEqual(await layoutProblems(p), [], `layout at ${viewport.width} px`);
         if (n === 0) await p.screenshot({ path: join(artifacts, `workers-${viewport.width}-query.png`), fullPage: true });
-        const dm = await p.evaluate(() => window.ibo.history.filter((r) => r.source === 'dm').length);
-        await dragSlider(p, n + 1, 0.8);
         await p.locator('#evaluate').click();
         // Acknowledged once saved; the box then reports the episode's return when it is back.
         await p.waitForFunction((k) => window.ibo.history.filter((r) => r.source === 'dm').length > k, dm, { timeout: 30000 });
@@ -483,10 +486,16 @@ test('three episodes at once (--workers 3): the page lists those in flight and t
       assert.equal(final.rows, 14);
       assert.equal(final.status.in_flight, undefined, 'nothing in flight at the end');
       assert.ok(!(await page.locator('#counter').textContent()).includes('in flight'));
-      // Each answer moved one slider of the best policy the query showed.
-      const moved = await page.locator('#history tr.dm').allTextContents();
-      assert.equal(moved.length, answered);
-      for (const text of moved) assert.ok(text.includes('1 moved'), text);
+      // Each answer's "moved" count is against the best policy its query showed.
+      const texts = await page.locator('#history tr.dm').allTextContents();
+      const rows = await page.evaluate(() => window.ibo.history.filter((r) => r.source === 'dm'));
+      assert.equal(rows.length, answered);
+      rows.forEach((row, i) => {
+        const best = shownBest.get(row.ticket);
+        const moved = row.feedback.x_user.filter((v, k) => Math.abs(v - best[k]) > 1e-12).length;
+        assert.ok(moved >= 1, `the drag moved nothing: ${JSON.stringify(row.feedback)} ${best}`);
+        assert.ok(texts[i].includes(`${moved} moved`), `${texts[i]} (expected ${moved} moved)`);
+      });
       await page.screenshot({ path: join(artifacts, `workers-${viewport.width}-finished.png`), fullPage: true });
       assert.deepEqual(problems, []);
     } finally {
