@@ -67,6 +67,8 @@ function waitForQuery(page) {
 /** Drags slider `index` to `fraction` of its width with the mouse, as a person would. */
 async function dragSlider(page, index, fraction) {
   const slider = page.locator('#parameters tbody tr').nth(index).locator('input[type=range]');
+  // A person scrolls to the slider first; a drag at coordinates outside the viewport misses.
+  await slider.scrollIntoViewIfNeeded();
   const box = await slider.boundingBox();
   const y = box.y + box.height / 2;
   await page.mouse.move(box.x + box.width * 0.5, y);
@@ -472,7 +474,6 @@ test('three episodes at once (--workers 3): the page lists those in flight and t
         const listed = status.in_flight.map((f) => f.episode + 1).join(', ');
         assert.ok(counter.includes(`in flight: episodes ${listed}`), counter);
         const dm = await p.evaluate(() => window.ibo.history.filter((r) => r.source === 'dm').length);
-        await p.locator('#parameters tbody tr').nth(n + 1).scrollIntoViewIfNeeded();
         await dragSlider(p, n + 1, 0.8);
         assert.deepEqual(await layoutProblems(p), [], `layout at ${viewport.width} px`);
         if (n === 0) await p.screenshot({ path: join(artifacts, `workers-${viewport.width}-query.png`), fullPage: true });
