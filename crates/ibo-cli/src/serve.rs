@@ -145,10 +145,13 @@ pub fn run(args: ServeArgs) -> Result<()> {
     (options.objective, options.concurrent) = args.objective(env.task().dimension())?;
     options.workers = args.workers;
     let server = Server::start(options).map_err(with_flags)?;
-    let state = if server.created() {
-        "new session".to_string()
-    } else {
-        format!("resumed after {} episodes", server.completed())
+    let state = match (server.created(), server.restarted_in_flight()) {
+        (true, _) => "new session".to_string(),
+        (false, 0) => format!("resumed after {} episodes", server.completed()),
+        (false, n) => format!(
+            "resumed after {} episodes; the {n} that were in flight run again first",
+            server.completed()
+        ),
     };
     println!("ibo serve: {} ({state})", session.display());
     println!("open {}", server.url());

@@ -133,6 +133,7 @@ pub struct Server {
     address: SocketAddr,
     created: bool,
     restored: Restored,
+    restarted_in_flight: usize,
     shared: Arc<Shared>,
     driver: Option<JoinHandle<()>>,
     http: Option<JoinHandle<()>>,
@@ -166,6 +167,7 @@ impl Server {
         let (session, restored) = restore(&spec, &events, snapshot.as_ref())?;
         let task = Arc::new(spec.task()?);
         let shared = Arc::new(Shared::new(events, spec.episodes));
+        let restarted_in_flight = shared.view.read().expect("view lock").in_flight.len();
         let info = store.info().clone();
         let session_info = session_info(&spec, &task, &info, path, &restored)?;
         let (commands, receiver) = mpsc::channel();
@@ -257,6 +259,7 @@ impl Server {
             address,
             created,
             restored,
+            restarted_in_flight,
             shared,
             driver: Some(driver),
             http: Some(http),
@@ -287,6 +290,12 @@ impl Server {
     /// Completed episodes at this moment.
     pub fn completed(&self) -> usize {
         self.shared.status().completed
+    }
+
+    /// Episodes that the log shows started and not observed when the server started: they
+    /// run again first.
+    pub fn restarted_in_flight(&self) -> usize {
+        self.restarted_in_flight
     }
 
     /// Blocks until the HTTP server stops (Ctrl-C when enabled), then stops the session.

@@ -515,6 +515,7 @@ fn a_stop_with_a_query_open_and_episodes_in_flight_resumes_the_same_query() {
     assert_eq!(replayed.in_flight().len() + usize::from(open), 2, "two started, not observed");
     drop(store);
     let server = start();
+    assert_eq!(server.restarted_in_flight(), 2, "the two in flight run again first");
     let again = wait_for_query(server.address());
     assert_eq!(again["status"]["query"], first["status"]["query"], "another query");
     assert_eq!(again["history"], first["history"]);
