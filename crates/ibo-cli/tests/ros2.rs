@@ -270,26 +270,22 @@ fn http_get(address: &str, path: &str) -> Option<String> {
     Some(body.to_string())
 }
 
-/// `ibo serve --env ros2`: the web GUI's session runs its episodes on `ibo ros2 env` in
-/// another process. Twelve episodes (10 initial + 2 BO; the regular metric asks first at
-/// episode 25), each return exactly what the node's task computes for the logged parameters.
-#[test]
-fn serve_runs_its_episodes_on_an_environment_node() {
-    if !run_test_isolated("serve_runs_its_episodes_on_an_environment_node") {
-        return;
-    }
+/// Runs `ibo serve --env ros2 --ros2-task cartpole` on `namespace` with `extra` flags for 12
+/// episodes until the session is finished, and checks its history: 12 rows, each return
+/// exactly what the node's task computes for the logged parameters. Returns the final state.
+fn serve_until_finished(namespace: &str, session: &str, extra: &[&str]) -> Value {
     let dir = std::env::temp_dir().join(format!("ibo-serve-ros2-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let session = dir.join("cartpole.sqlite");
+    let session = dir.join(session);
     let mut server = ibo()
-        .args(["serve", "--env", "ros2", "--ros2-task", "cartpole", "--namespace", "/gui"])
+        .args(["serve", "--env", "ros2", "--ros2-task", "cartpole", "--namespace", namespace])
         .args(["--episodes", "12", "--candidates", "128", "--port", "0"])
         .args(["--episode-timeout", "30", "--session", session.to_str().unwrap()])
+        .args(extra)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let node = environment_node("/gui", &["--episodes", "12"]);
     // The server prints "open http://127.0.0.1:PORT/".
     let mut stdout = std::io::BufReader::new(server.stdout.take().unwrap());
     let mut address = None;
@@ -326,7 +322,42 @@ fn serve_runs_its_episodes_on_an_environment_node() {
         let y = row["y"].as_f64().unwrap();
         assert_eq!(y.to_bits(), cartpole_return(&x).to_bits(), "episode {i}");
     }
+    state
+}
+
+/// `ibo serve --env ros2`: the web GUI's session runs its episodes on `ibo ros2 env` in
+/// another process. Twelve episodes (10 initial + 2 BO; the regular metric asks first at
+/// episode 25), each return exactly what the node's task computes for the logged parameters.
+#[test]
+fn serve_runs_its_episodes_on_an_environment_node() {
+    if !run_test_isolated("serve_runs_its_episodes_on_an_environment_node") {
+        return;
+    }
+    let node = environment_node("/gui", &["--episodes", "12"]);
+    serve_until_finished("/gui", "cartpole.sqlite", &[]);
     let node_out = finish(node, Duration::from_secs(30), "ibo ros2 env");
     assert!(node_out.status.success(), "{}", String::from_utf8_lossy(&node_out.stderr));
     assert_eq!(stdout_lines_with(&node_out, ": return "), 12);
+}
+
+/// `ibo serve --env ros2 --workers 2` with two named nodes: the twelve episodes are shared
+/// between them (each runs some, together exactly 12), every return is the task's, and the
+/// session log starts each episode once.
+#[test]
+fn serve_runs_episodes_on_two_named_nodes_at_once() {
+    if !run_test_isolated("serve_runs_episodes_on_two_named_nodes_at_once") {
+        return;
+    }
+    let a = environment_node("/gui2", &["--name", "a"]);
+    let b = environment_node("/gui2", &["--name", "b"]);
+    let state = serve_until_finished("/gui2", "two.sqlite", &["--workers", "2"]);
+    assert!(state["history"].as_array().unwrap().iter().all(|r| r["ticket"].is_u64()), "{state}");
+    let mut ran = Vec::new();
+    for mut node in [a, b] {
+        node.kill().unwrap();
+        let out = node.wait_with_output().unwrap();
+        ran.push(stdout_lines_with(&out, ": return "));
+    }
+    assert_eq!(ran.iter().sum::<usize>(), 12, "{ran:?}");
+    assert!(ran.iter().all(|&n| n > 0), "both nodes ran episodes: {ran:?}");
 }
