@@ -39,16 +39,13 @@ use crate::env_node::HEARTBEAT;
 use crate::error::{Error, Result};
 use crate::messages::{Float64MultiArray, StringMessage};
 use crate::node::{take_all, write, Matches, Node, Reader, Writer};
-use crate::remote_env::{Event, PARAMETERS_LABEL, POLL};
+use crate::remote_env::{Event, COUNTER_BITS, PARAMETERS_LABEL, POLL};
 use crate::topics::{validate_node_name, TopicName, Topics, DEFAULT_NAMESPACE};
 use ibo_core::objective::{Completion, ConcurrentObjective, EvalContext, Outcome};
 use ibo_core::ObjectiveError;
 use serde::Deserialize;
 use std::collections::{BTreeMap, VecDeque};
 use std::time::{Duration, Instant};
-
-/// Bits of the per-run counter in an episode id (as [`crate::RemoteEnvironment`]).
-const COUNTER_BITS: u32 = 20;
 
 /// Attempts of one episode before it is abandoned: the first and one re-issue.
 const ATTEMPTS: u32 = 2;

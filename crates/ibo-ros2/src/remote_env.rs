@@ -29,7 +29,7 @@ pub const PARAMETERS_LABEL: &str = "episode,theta";
 pub const RETURN_LABEL: &str = "episode,return";
 
 /// Bits of the per-run counter in an episode id.
-const COUNTER_BITS: u32 = 20;
+pub(crate) const COUNTER_BITS: u32 = 20;
 
 /// How often the reply topics are polled.
 pub(crate) const POLL: Duration = Duration::from_millis(2);

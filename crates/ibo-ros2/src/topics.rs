@@ -90,20 +90,34 @@ impl Topics {
     }
 }
 
+/// What breaks ROS2's rule for one name token (letters, digits and `_`, not starting with a
+/// digit, not empty).
+enum TokenProblem {
+    Empty,
+    Digit,
+    Characters,
+}
+
+fn token_problem(token: &str) -> Option<TokenProblem> {
+    match token.chars().next() {
+        None => Some(TokenProblem::Empty),
+        Some(first) if first.is_ascii_digit() => Some(TokenProblem::Digit),
+        _ if !token.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') => {
+            Some(TokenProblem::Characters)
+        }
+        _ => None,
+    }
+}
+
 /// Checks that `node` can name an environment node: one ROS2 name token.
 pub fn validate_node_name(node: &str) -> Result<()> {
-    let invalid =
-        |reason: &str| Error::NodeName { name: node.to_string(), reason: reason.to_string() };
-    let Some(first) = node.chars().next() else {
-        return Err(invalid("a node name cannot be empty"));
+    let reason = match token_problem(node) {
+        None => return Ok(()),
+        Some(TokenProblem::Empty) => "a node name cannot be empty",
+        Some(TokenProblem::Digit) => "a node name starts with a letter or _, not a digit",
+        Some(TokenProblem::Characters) => "a node name has only letters, digits and '_'",
     };
-    if first.is_ascii_digit() {
-        return Err(invalid("a node name starts with a letter or _, not a digit"));
-    }
-    if !node.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
-        return Err(invalid("a node name has only letters, digits and '_'"));
-    }
-    Ok(())
+    Err(Error::NodeName { name: node.to_string(), reason: reason.to_string() })
 }
 
 fn normalize(namespace: &str) -> Result<String> {
@@ -114,14 +128,17 @@ fn normalize(namespace: &str) -> Result<String> {
         return Ok("/".to_string());
     }
     for token in trimmed.split('/') {
-        let Some(first) = token.chars().next() else {
-            return Err(invalid("it contains an empty token ('//')"));
-        };
-        if first.is_ascii_digit() {
-            return Err(invalid("a token starts with a digit; start each one with a letter or _"));
-        }
-        if !token.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
-            return Err(invalid("use only letters, digits, '_' and '/' separators"));
+        match token_problem(token) {
+            None => {}
+            Some(TokenProblem::Empty) => return Err(invalid("it contains an empty token ('//')")),
+            Some(TokenProblem::Digit) => {
+                return Err(invalid(
+                    "a token starts with a digit; start each one with a letter or _",
+                ))
+            }
+            Some(TokenProblem::Characters) => {
+                return Err(invalid("use only letters, digits, '_' and '/' separators"))
+            }
         }
     }
     Ok(format!("/{trimmed}"))

@@ -466,18 +466,13 @@ impl Driver {
         {
             let view = shared.view.read().expect("view lock");
             let tell_apart = view.events.iter().any(|e| matches!(e.event, Event::Started { .. }));
+            let mut observed = 0;
             for logged in &view.events {
                 match &logged.event {
                     Event::Answer { episode, feedback } => {
                         if !tell_apart {
                             answers = std::collections::BTreeMap::new();
                         }
-                        let observed = view
-                            .events
-                            .iter()
-                            .take_while(|e| e.seq < logged.seq)
-                            .filter(|e| matches!(e.event, Event::Observation { .. }))
-                            .count();
                         answers.insert(*episode, (feedback.clone(), observed));
                     }
                     Event::Started { ticket, .. } => {
@@ -485,6 +480,7 @@ impl Driver {
                     }
                     Event::Abandoned { .. } => {}
                     Event::Observation { episode, ticket, .. } => {
+                        observed += 1;
                         answers.remove(&ticket.unwrap_or(*episode));
                         if !tell_apart {
                             answers.clear();

@@ -449,29 +449,9 @@ fn workers_run_the_local_simulator_on_threads() {
     server.shutdown();
     assert_eq!(done["history"].as_array().unwrap().len(), 12);
     assert!(done["status"].get("in_flight").is_none(), "nothing in flight at the end");
-    let store = SqliteStore::inspect(&path).unwrap();
-    let spec = store.spec().clone();
-    let task = spec.task().unwrap();
-    let events = store.events().unwrap();
-    let mut started = std::collections::BTreeMap::new();
-    let mut answers = 0;
-    for logged in &events {
-        match &logged.event {
-            ibo_web::Event::Started { ticket, x, .. } => {
-                assert!(started.insert(*ticket, x.clone()).is_none(), "ticket {ticket} twice");
-            }
-            ibo_web::Event::Observation { ticket, x, y, seed, .. } => {
-                let ticket = ticket.expect("a session with workers names the ticket");
-                assert_eq!(started.get(&ticket), Some(x), "observed before it started");
-                assert_eq!(*seed, ibo_web::evaluation_seed(spec.seed(), ticket));
-                let expected = task.episode_return(x, *seed).unwrap();
-                assert_eq!(y.to_bits(), expected.to_bits(), "ticket {ticket}");
-            }
-            ibo_web::Event::Answer { .. } => answers += 1,
-            ibo_web::Event::Abandoned { .. } => panic!("nothing is lost on threads"),
-        }
-    }
-    assert_eq!(started.len(), 12);
+    let ParallelLog { spec, events, started, answers, abandoned } = check_parallel_log(&path);
+    assert_eq!(abandoned, 0, "nothing is lost on threads");
+    assert_eq!(started, 12);
     assert!(answers >= 2, "queries were asked: {answers}");
     let replayed = ibo_web::replay(&spec, &events).unwrap();
     let told: Vec<u64> =
@@ -484,7 +464,7 @@ fn workers_run_the_local_simulator_on_threads() {
         .collect();
     assert_eq!(told, shown);
     // The stored snapshot agrees with the log, in flight and interactions: no replay needed.
-    let snapshot = store.snapshot().unwrap();
+    let snapshot = SqliteStore::inspect(&path).unwrap().snapshot().unwrap();
     let (_, how) = ibo_web::restore(&spec, &events, snapshot.as_ref()).unwrap();
     assert!(matches!(how, ibo_web::Restored::Snapshot { .. }), "{how:?}");
 }

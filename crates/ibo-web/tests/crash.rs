@@ -248,28 +248,8 @@ fn kill_9_with_three_episodes_in_flight_loses_nothing_and_reissues_them() {
     let next = &rows[shown.len()..shown.len() + 3];
     assert_eq!(points(next), points(&in_flight), "the points in flight were not re-issued");
 
-    use ibo_web::SessionStore;
-    let store = ibo_web::SqliteStore::inspect(&path).unwrap();
-    let spec = store.spec().clone();
-    let task = spec.task().unwrap();
-    let events = store.events().unwrap();
-    let mut started = std::collections::BTreeMap::new();
-    for logged in &events {
-        match &logged.event {
-            ibo_web::Event::Started { ticket, x, .. } => {
-                assert!(started.insert(*ticket, x.clone()).is_none(), "ticket {ticket} twice");
-            }
-            ibo_web::Event::Observation { ticket, x, y, seed, .. } => {
-                let ticket = ticket.expect("a parallel session names the ticket");
-                assert_eq!(started.get(&ticket), Some(x), "observed before it started");
-                assert_eq!(*seed, ibo_web::evaluation_seed(spec.seed(), ticket));
-                let expected = task.episode_return(x, *seed).unwrap();
-                assert_eq!(y.to_bits(), expected.to_bits(), "ticket {ticket}");
-            }
-            _ => {}
-        }
-    }
-    assert_eq!(started.len(), PARALLEL_EPISODES, "every episode was started once");
+    let ParallelLog { spec, events, started, .. } = check_parallel_log(&path);
+    assert_eq!(started, PARALLEL_EPISODES, "every episode was started once");
     // The resumed log replays to the same state, in flight and all.
     let replayed = ibo_web::replay(&spec, &events).unwrap();
     assert_eq!(replayed.optimizer().observations().len(), PARALLEL_EPISODES);

@@ -178,3 +178,42 @@ pub fn points(values: &[Value]) -> Vec<Vec<u64>> {
     points.sort();
     points
 }
+
+/// What [`check_parallel_log`] counted.
+pub struct ParallelLog {
+    pub spec: ibo_web::SessionSpec,
+    pub events: Vec<ibo_web::LoggedEvent>,
+    pub started: usize,
+    pub answers: usize,
+    pub abandoned: usize,
+}
+
+/// Reads the log of a session with episodes in flight and checks it: every ticket starts
+/// once, every observation names a ticket that started with the same point, its seed is
+/// `evaluation_seed(seed, ticket)` and its return the task's at that seed, bit for bit.
+pub fn check_parallel_log(path: &std::path::Path) -> ParallelLog {
+    use ibo_web::{Event, SessionStore};
+    let store = ibo_web::SqliteStore::inspect(path).unwrap();
+    let spec = store.spec().clone();
+    let task = spec.task().unwrap();
+    let events = store.events().unwrap();
+    let mut started = std::collections::BTreeMap::new();
+    let (mut answers, mut abandoned) = (0, 0);
+    for logged in &events {
+        match &logged.event {
+            Event::Started { ticket, x, .. } => {
+                assert!(started.insert(*ticket, x.clone()).is_none(), "ticket {ticket} twice");
+            }
+            Event::Observation { ticket, x, y, seed, .. } => {
+                let ticket = ticket.expect("a session with episodes in flight names the ticket");
+                assert_eq!(started.get(&ticket), Some(x), "observed before it started");
+                assert_eq!(*seed, ibo_web::evaluation_seed(spec.seed(), ticket));
+                let expected = task.episode_return(x, *seed).unwrap();
+                assert_eq!(y.to_bits(), expected.to_bits(), "ticket {ticket}");
+            }
+            Event::Answer { .. } => answers += 1,
+            Event::Abandoned { .. } => abandoned += 1,
+        }
+    }
+    ParallelLog { spec, events, started: started.len(), answers, abandoned }
+}
