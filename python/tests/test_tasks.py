@@ -10,7 +10,7 @@ import ibo
 import ibo.gym
 from ibo import tasks
 
-NAMES = ["cartpole", "reacher", "panda"]
+NAMES = ["cartpole", "reacher", "panda", "cartpole-halton", "reacher-near", "panda-cartesian"]
 
 
 def test_names():

@@ -96,5 +96,5 @@ def test_gym_ids_and_invalid_discrete_actions():
 
 
 def test_modules_are_attributes_of_the_package():
-    assert ibo.tasks.names() == ["cartpole", "reacher", "panda"]
+    assert ibo.tasks.names()[:3] == ["cartpole", "reacher", "panda"]
     assert ibo.gym.make is not None and ibo.optuna.IboSampler is not None

@@ -220,6 +220,12 @@ pub enum EnvArg {
     Reacher,
     /// Planar Panda reach.
     Panda,
+    /// CartPole-v1 with 15 Gaussian RBFs at Halton points (the calibrated task).
+    CartpoleHalton,
+    /// Reacher hard with a target reached in one swing (the calibrated task).
+    ReacherNear,
+    /// Planar Panda reach along a Cartesian path (ProMP via positions).
+    PandaCartesian,
     /// An environment node over ROS2 topics (needs --ros2-task or --bounds).
     Ros2,
 }
@@ -231,6 +237,9 @@ impl EnvArg {
             Self::Cartpole => Some(TaskName::Cartpole),
             Self::Reacher => Some(TaskName::Reacher),
             Self::Panda => Some(TaskName::Panda),
+            Self::CartpoleHalton => Some(TaskName::CartpoleHalton),
+            Self::ReacherNear => Some(TaskName::ReacherNear),
+            Self::PandaCartesian => Some(TaskName::PandaCartesian),
             Self::Ros2 => None,
         }
     }
@@ -245,6 +254,12 @@ pub enum TaskArg {
     Reacher,
     /// Planar Panda reach.
     Panda,
+    /// CartPole-v1 with 15 Gaussian RBFs at Halton points (the calibrated task).
+    CartpoleHalton,
+    /// Reacher hard with a target reached in one swing (the calibrated task).
+    ReacherNear,
+    /// Planar Panda reach along a Cartesian path (ProMP via positions).
+    PandaCartesian,
 }
 
 impl From<TaskArg> for TaskName {
@@ -253,6 +268,9 @@ impl From<TaskArg> for TaskName {
             TaskArg::Cartpole => TaskName::Cartpole,
             TaskArg::Reacher => TaskName::Reacher,
             TaskArg::Panda => TaskName::Panda,
+            TaskArg::CartpoleHalton => TaskName::CartpoleHalton,
+            TaskArg::ReacherNear => TaskName::ReacherNear,
+            TaskArg::PandaCartesian => TaskName::PandaCartesian,
         }
     }
 }

@@ -17,9 +17,10 @@ const ELITES: usize = 8;
 const ITERATIONS: usize = 60;
 
 fn robustness_seeds(task: &Task) -> u64 {
-    match task.name() {
-        "cartpole" => 20,
-        _ => 1,
+    if task.name().starts_with("cartpole") {
+        20
+    } else {
+        1
     }
 }
 

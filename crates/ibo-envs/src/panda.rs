@@ -61,6 +61,12 @@ pub struct PandaConfig {
     pub collision_penalty: f64,
     /// Reward added on the step that reaches the goal. Default +10.
     pub goal_bonus: f64,
+    /// Reward per metre of the final distance to the goal, subtracted on the step that hits the
+    /// time limit (the episode neither reached the goal nor crashed), so that a timeout scores
+    /// apart from a crash and a near miss above a far one. Default 0 (the paper's reward: every
+    /// timeout scores `-horizon * control_rate`). Must be >= 0.
+    #[serde(default)]
+    pub timeout_distance_cost: f64,
 }
 
 impl Default for PandaConfig {
@@ -77,6 +83,7 @@ impl Default for PandaConfig {
             horizon: 5.0,
             collision_penalty: -100.0,
             goal_bonus: 10.0,
+            timeout_distance_cost: 0.0,
         }
     }
 }
@@ -93,6 +100,7 @@ impl PandaConfig {
             .chain(&self.workspace)
             .chain(&[self.start_noise, self.goal_radius, self.zone_side])
             .chain(&[self.control_rate, self.horizon, self.collision_penalty, self.goal_bonus])
+            .chain(&[self.timeout_distance_cost])
             .all(|v| v.is_finite());
         let bad = |m: &str| Err(EnvError::InvalidConfig(format!("panda: {m}")));
         if !finite {
@@ -100,6 +108,9 @@ impl PandaConfig {
         }
         if self.goal_radius <= 0.0 || self.zone_side < 0.0 || self.start_noise < 0.0 {
             return bad("goal_radius must be > 0, zone_side and start_noise >= 0 (m)");
+        }
+        if self.timeout_distance_cost < 0.0 {
+            return bad("timeout_distance_cost must be >= 0 (reward per metre, subtracted)");
         }
         let substeps = 1.0 / (SERVO_PERIOD * self.control_rate);
         if !(1.0..=1000.0).contains(&substeps) || (substeps - substeps.round()).abs() > 1e-9 {
@@ -147,7 +158,8 @@ fn clip_norm(v: [f64; 2], limit: f64) -> [f64; 2] {
 ///   then caps the norm at 1.7 m/s.
 /// - Reward per step: -1; the step that reaches the goal adds `goal_bonus` (+10) and ends the
 ///   episode; the step that enters the exclusion zone or leaves the workspace adds
-///   `collision_penalty` (-100) and ends it. The time limit truncates.
+///   `collision_penalty` (-100) and ends it. The time limit truncates; that step also adds
+///   `-timeout_distance_cost` per metre of the distance left to the goal (0 by default).
 ///
 /// Start-state JSON (`reset_to`): `{"position": [x, y], "velocity": [vx, vy]}` (acceleration
 /// starts at zero).
@@ -328,7 +340,12 @@ impl Environment for PandaReach {
         }
         self.steps += 1;
         self.update_observation();
-        let step = TimeStep::after_action(reward, terminated, self.steps >= self.max_steps);
+        let truncated = self.steps >= self.max_steps;
+        if truncated && !terminated {
+            let [_, _, _, _, to_goal_x, to_goal_y] = self.observation;
+            reward -= self.config.timeout_distance_cost * to_goal_x.hypot(to_goal_y);
+        }
+        let step = TimeStep::after_action(reward, terminated, truncated);
         if step.is_last() {
             self.running = false;
         }
@@ -425,5 +442,31 @@ mod tests {
         }
         let [_, _, vx, vy, _, _] = env.state;
         assert!((vx - command[0]).abs() < 1e-9 && (vy - command[1]).abs() < 1e-9);
+    }
+
+    /// A robot that stands still times out at the start: every step costs 1, and the last one
+    /// also the timeout cost per metre of the 0.6 m left to the goal; a negative cost is refused.
+    #[test]
+    fn timeout_costs_the_distance_left() {
+        let config =
+            PandaConfig { horizon: 1.0, timeout_distance_cost: 30.0, ..Default::default() };
+        let mut env = PandaReach::new(config.clone()).unwrap();
+        env.reset(0);
+        let mut total = 0.0;
+        let mut rewards = Vec::new();
+        loop {
+            let step = env.step(&[0.0, 0.0]).unwrap();
+            total += step.reward;
+            rewards.push(step.reward);
+            if step.is_last() {
+                assert!((step.discount - 1.0).abs() < 1e-12, "truncated, not terminated");
+                break;
+            }
+        }
+        assert_eq!(rewards.len(), 20);
+        assert!(rewards[..19].iter().all(|r| (r + 1.0).abs() < 1e-12));
+        assert!((total - (-20.0 - 30.0 * 0.6)).abs() < 1e-9, "{total}");
+        let bad = PandaConfig { timeout_distance_cost: -1.0, ..config };
+        assert!(PandaReach::new(bad).unwrap_err().to_string().contains("timeout_distance_cost"));
     }
 }

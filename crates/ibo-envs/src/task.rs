@@ -131,23 +131,39 @@ impl Clone for Task {
 }
 
 /// Names of the shipped tasks.
-pub const TASK_NAMES: [&str; 3] = ["cartpole", "reacher", "panda"];
+pub const TASK_NAMES: [&str; 6] =
+    ["cartpole", "reacher", "panda", "cartpole-halton", "reacher-near", "panda-cartesian"];
 
 /// A shipped task.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
+#[serde(rename_all = "kebab-case")]
 pub enum TaskName {
     /// Gymnasium CartPole-v1 with a Gaussian state basis.
     Cartpole,
     /// DeepMind Control's reacher-hard with the paper's reward and a Gaussian time basis.
     Reacher,
-    /// The planar Panda reach with an exclusion zone.
+    /// The planar Panda reach with an exclusion zone, velocity weights over time.
     Panda,
+    /// CartPole with 15 Gaussian RBFs at Halton points of the normalized state (width 2): a
+    /// generic basis that knows nothing of the stabilizing direction.
+    CartpoleHalton,
+    /// Reacher hard with a target the open-loop arm reaches in one swing.
+    ReacherNear,
+    /// The Panda reach with a Cartesian path (ProMP via positions) and a timeout scored apart
+    /// from a crash.
+    PandaCartesian,
 }
 
 impl TaskName {
     /// Every shipped task, in [`TASK_NAMES`]' order.
-    pub const ALL: [TaskName; 3] = [TaskName::Cartpole, TaskName::Reacher, TaskName::Panda];
+    pub const ALL: [TaskName; 6] = [
+        TaskName::Cartpole,
+        TaskName::Reacher,
+        TaskName::Panda,
+        TaskName::CartpoleHalton,
+        TaskName::ReacherNear,
+        TaskName::PandaCartesian,
+    ];
 
     /// Lower-case name, as in [`TASK_NAMES`].
     pub fn name(self) -> &'static str {
@@ -155,6 +171,9 @@ impl TaskName {
             Self::Cartpole => "cartpole",
             Self::Reacher => "reacher",
             Self::Panda => "panda",
+            Self::CartpoleHalton => "cartpole-halton",
+            Self::ReacherNear => "reacher-near",
+            Self::PandaCartesian => "panda-cartesian",
         }
     }
 
@@ -164,6 +183,9 @@ impl TaskName {
             Self::Cartpole => include_str!("../tasks/cartpole.json"),
             Self::Reacher => include_str!("../tasks/reacher.json"),
             Self::Panda => include_str!("../tasks/panda.json"),
+            Self::CartpoleHalton => include_str!("../tasks/cartpole-halton.json"),
+            Self::ReacherNear => include_str!("../tasks/reacher-near.json"),
+            Self::PandaCartesian => include_str!("../tasks/panda-cartesian.json"),
         };
         let config: TaskConfig = serde_json::from_str(json).expect("a shipped task parses");
         Task::new(config).expect("a shipped task is valid (tested)")

@@ -86,7 +86,7 @@ fn traces_serialize_and_replay() {
         assert_relative_eq!(replayed.episode_return, trace.episode_return);
         let rewards: f64 = trace.steps.iter().map(|s| s.reward).sum();
         assert_relative_eq!(rewards, trace.episode_return, epsilon = 1e-9);
-        if name != "cartpole" {
+        if !name.starts_with("cartpole") {
             assert!(trace.steps.iter().all(|s| s.effector.is_some()));
         }
     }

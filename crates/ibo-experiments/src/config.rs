@@ -228,7 +228,7 @@ pub struct Experiment {
 }
 
 /// Allowed environments (the shipped tasks).
-pub const ENVIRONMENTS: [&str; 3] = ibo_envs::TASK_NAMES;
+pub const ENVIRONMENTS: [&str; 6] = ibo_envs::TASK_NAMES;
 
 impl Experiment {
     /// Reads and validates `path`. Errors name the file, the key and what is allowed.

@@ -255,7 +255,7 @@ function drawScene(rollout, stepIndex) {
   const k = Math.max(0, Math.min(Math.floor(stepIndex), steps.length));
   const state = k === 0 ? trace.initial_state : steps[k - 1].state;
   const compare = app.shown && app.shown.rollout === rollout ? app.shown.compare : null;
-  const env = app.session.env;
+  const env = app.session.scene_kind;
   if (env === 'cartpole') drawCartpole(ctx, width, height, trace, state, compare, k);
   else if (env === 'reacher') drawReacher(ctx, width, height, trace, state, k, compare);
   else if (env === 'panda') drawPanda(ctx, width, height, trace, k, compare);
@@ -491,7 +491,7 @@ function drawPreview() {
   if (rep.kind === 'time_basis') drawTimeBasisPreview(ctx, width, height, rep, theta, reference);
   else if (rep.kind === 'state_basis') drawStateBasisPreview(ctx, width, height, rep, theta);
   else { ctx.fillText('No preview for the ' + rep.kind + ' representation.', 20, 20); }
-  if (s.env === 'panda' && app.shown) drawScene(app.shown.rollout, app.player.k);
+  if (s.scene_kind === 'panda' && app.shown) drawScene(app.shown.rollout, app.player.k);
   return performance.now() - started;
 }
 function drawTimeBasisPreview(ctx, width, height, rep, theta, reference) {
@@ -542,7 +542,7 @@ function drawTimeBasisPreview(ctx, width, height, rep, theta, reference) {
   items.push({ label: 'best (dashed)', draw: (c, x, y) => { c.strokeStyle = '#8a93a3'; c.setLineDash([4, 3]); c.beginPath(); c.moveTo(x - 7, y); c.lineTo(x + 7, y); c.stroke(); c.setLineDash([]); } });
   items.push({ label: 'limits', draw: (c, x, y) => { c.strokeStyle = '#c83a3a'; c.setLineDash([3, 3]); c.beginPath(); c.moveTo(x - 7, y); c.lineTo(x + 7, y); c.stroke(); c.setLineDash([]); } });
   legend(ctx, box.left, 10, items, width);
-  if (app.session.env === 'panda') {
+  if (app.session.scene_kind === 'panda') {
     // Planned path: the commanded velocity (clipped to the limits) integrated from the start.
     const start = env.scene.start;
     const p = [start[0], start[1]];
@@ -1186,7 +1186,7 @@ async function main() {
     return;
   }
   const s = app.session;
-  const names = { cartpole: 'CartPole', reacher: 'Reacher', panda: 'Panda reach' };
+  const names = { cartpole: 'CartPole', reacher: 'Reacher', panda: 'Panda reach', 'cartpole-halton': 'CartPole (Halton basis)', 'reacher-near': 'Reacher (near target)', 'panda-cartesian': 'Panda reach (Cartesian path)' };
   document.getElementById('task-line').textContent = `${names[s.env] || s.env} · ${s.parameters.length} policy parameters · ${s.mode} mode · ${s.episodes} episodes`;
   document.getElementById('session-file').textContent = s.session_file;
   document.getElementById('task-description').textContent = s.description;

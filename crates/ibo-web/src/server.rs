@@ -354,6 +354,7 @@ fn session_info(
     };
     Ok(json!({
         "env": spec.env,
+        "scene_kind": env.name(),
         "description": task.config().description,
         "mode": spec.session.mode,
         "allowed": spec.session.mode.allowed_feedback(),
@@ -374,7 +375,7 @@ fn session_info(
             "scene": env.scene(),
             "start_state": env.start_state(),
         },
-        "return_label": return_label(&spec.env),
+        "return_label": return_label(&spec.env, env.name()),
         "session_file": path.display().to_string(),
         "created_by": info.created_by,
         "format": info.format,
@@ -383,11 +384,14 @@ fn session_info(
 }
 
 /// How the page labels a task's return axis.
-fn return_label(env: &str) -> &'static str {
-    match env {
-        "cartpole" => "return = steps the pole stayed up (max 500)",
-        "reacher" => "return (-1 per 20 ms step, -0.1 |torque|, +10 at the target)",
-        "panda" => "return (-1 per 50 ms step, +10 at the goal, -100 in the zone)",
+fn return_label(task: &str, environment: &str) -> &'static str {
+    match (task, environment) {
+        ("panda-cartesian", _) => {
+            "return (-1 per 50 ms step, +10 at the goal, -100 in the zone, -30/m left at timeout)"
+        }
+        (_, "cartpole") => "return = steps the pole stayed up (max 500)",
+        (_, "reacher") => "return (-1 per 20 ms step, -0.1 |torque|, +10 at the target)",
+        (_, "panda") => "return (-1 per 50 ms step, +10 at the goal, -100 in the zone)",
         _ => "return",
     }
 }

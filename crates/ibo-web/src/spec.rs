@@ -45,7 +45,7 @@ impl SessionSpec {
 /// The paper's episode budget per task (Figs. 2-4: 150 for CartPole, 50 for Reacher and the
 /// robot).
 pub fn default_episodes(env: &str) -> usize {
-    if env == "cartpole" {
+    if env.starts_with("cartpole") {
         150
     } else {
         50

@@ -29,8 +29,11 @@ pub const ALPHA: f64 = 0.05;
 fn pretty(environment: &str) -> &'static str {
     match environment {
         "cartpole" => "CartPole",
+        "cartpole-halton" => "CartPole (Halton RBF basis)",
+        "reacher-near" => "Reacher (near target)",
         "reacher" => "Reacher",
         "panda" => "Panda reach",
+        "panda-cartesian" => "Panda reach (Cartesian path)",
         _ => "Task",
     }
 }
@@ -38,9 +41,9 @@ fn pretty(environment: &str) -> &'static str {
 /// Which figure of the paper the environment reproduces.
 fn paper_figure(environment: &str) -> &'static str {
     match environment {
-        "cartpole" => "Fig. 2",
-        "reacher" => "Fig. 3",
-        "panda" => "Fig. 4",
+        "cartpole" | "cartpole-halton" => "Fig. 2",
+        "reacher" | "reacher-near" => "Fig. 3",
+        "panda" | "panda-cartesian" => "Fig. 4",
         _ => "-",
     }
 }
