@@ -202,6 +202,33 @@ pub fn welch_t_test(a: &[f64], b: &[f64]) -> Result<TestResult> {
     Ok(TestResult { statistic: t, p_value: t_two_sided(t, df) })
 }
 
+/// Equivalence by two one-sided tests (TOST, Schuirmann 1987) on Welch's t: the hypothesis
+/// that `|mean_a - mean_b| >= margin` is rejected when both one-sided tests reject it. The
+/// returned p is the larger of the two one-sided p-values; `p < alpha` means "equivalent within
+/// `margin`". Each sample needs at least 2 values and `margin` must be > 0. Two constant samples
+/// give p = 0 when their difference is inside the margin and 1 otherwise.
+pub fn tost_welch(a: &[f64], b: &[f64], margin: f64) -> Result<f64> {
+    if a.len() < 2 || b.len() < 2 {
+        return Err(Error::Statistics(
+            "an equivalence test needs at least 2 values per sample".into(),
+        ));
+    }
+    if !(margin.is_finite() && margin > 0.0) {
+        return Err(Error::Statistics(format!("the equivalence margin must be > 0, not {margin}")));
+    }
+    let (va, vb) = (variance(a) / a.len() as f64, variance(b) / b.len() as f64);
+    let difference = mean(a) - mean(b);
+    let se2 = va + vb;
+    if se2 <= 0.0 {
+        return Ok(if difference.abs() < margin { 0.0 } else { 1.0 });
+    }
+    let se = se2.sqrt();
+    let df = se2 * se2 / (va * va / (a.len() - 1) as f64 + vb * vb / (b.len() - 1) as f64);
+    let above_lower = 1.0 - t_cdf((difference + margin) / se, df);
+    let below_upper = t_cdf((difference - margin) / se, df);
+    Ok(above_lower.max(below_upper))
+}
+
 /// Mann-Whitney U test of `a` against `b`, two-sided, normal approximation with the tie
 /// correction of the variance and a continuity correction of 1/2 (scipy's
 /// `mannwhitneyu(a, b, method="asymptotic", use_continuity=True)`). `statistic` is
@@ -306,5 +333,25 @@ mod tests {
     fn u_counts_pairs() {
         let r = mann_whitney_u(&[1.0, 2.0], &[2.0, 3.0]).unwrap();
         assert!((r.statistic - 0.5).abs() < 1e-15);
+    }
+
+    /// TOST on Welch's t against scipy 1.x: `max(ttest_ind(a + d, b, equal_var=False,
+    /// alternative="greater").pvalue, ttest_ind(a - d, b, equal_var=False,
+    /// alternative="less").pvalue)` with d = 1.5 gives 0.07247156995928203 for these samples
+    /// (the upper test decides; the lower one gives 0.009652837875392856).
+    #[test]
+    fn tost_matches_scipy() {
+        let a: Vec<f64> =
+            [10.0, 12.0, 9.0, 11.0, 13.0, 10.0, 12.0].iter().map(|v| v + 0.4).collect();
+        let b = [11.0, 10.0, 12.0, 9.0, 10.0, 11.0, 13.0, 12.0];
+        let p = tost_welch(&a, &b, 1.5).unwrap();
+        assert!((p - 0.07247156995928203).abs() < 1e-10, "{p}");
+        let swapped = tost_welch(&b, &a, 1.5).unwrap();
+        assert!((swapped - p).abs() < 1e-12, "symmetric in the samples");
+        assert!(tost_welch(&a, &b, 5.0).unwrap() < 0.01, "a wide margin: equivalent");
+        assert!(tost_welch(&a, &b, 0.0).is_err());
+        assert!(tost_welch(&a[..1], &b, 1.0).is_err());
+        assert!(tost_welch(&[1.0, 1.0], &[1.5, 1.5], 1.0).unwrap() < 1e-12);
+        assert!((tost_welch(&[1.0, 1.0], &[3.0, 3.0], 1.0).unwrap() - 1.0).abs() < 1e-12);
     }
 }

@@ -1,10 +1,10 @@
 //! The markdown report: settings, the table of final returns, the current best at
 //! checkpoints, and a check of each of the paper's claims against the numbers.
 
-use super::analysis::{table, Analysis, Staircase, TableRow};
+use super::analysis::{table, Analysis, TableRow};
 use super::{fmt, fmt_p, paper_figure, pretty, ALPHA};
 use crate::condition::{Baseline, Condition, MetricName};
-use crate::stats::mann_whitney_u;
+use crate::stats::{mann_whitney_u, tost_welch};
 use ibo_interactive::Mode;
 use std::fmt::Write;
 
@@ -129,6 +129,8 @@ pub(crate) fn markdown_report(analysis: &Analysis, panels: &[(String, String)]) 
     }
     md.push('\n');
     md.push_str(&claims(analysis, &rows));
+    md.push_str(&equal_interactions(analysis));
+    md.push_str(&deviations(analysis));
     md.push_str("\n## Config\n\n```toml\n");
     md.push_str(&toml::to_string(exp.raw()).unwrap_or_default());
     md.push_str(
@@ -138,208 +140,458 @@ pub(crate) fn markdown_report(analysis: &Analysis, panels: &[(String, String)]) 
     md
 }
 
+/// A claim's verdict.
+enum Verdict {
+    Holds,
+    DoesNotHold,
+    Inconclusive(String),
+}
+
+impl Verdict {
+    fn show(&self) -> String {
+        match self {
+            Self::Holds => "**Holds.**".into(),
+            Self::DoesNotHold => "**Does not hold.**".into(),
+            Self::Inconclusive(why) => format!("**Inconclusive:** {why}."),
+        }
+    }
+}
+
+/// Which conditions end at a bound of the experiment: at least half of their runs within 0.1 %
+/// of the range of all final returns from the largest (the ceiling) or the smallest (the
+/// floor) final return of any run.
+struct Bounds {
+    ceiling: Vec<Condition>,
+    floor: Vec<Condition>,
+}
+
+impl Bounds {
+    fn of(analysis: &Analysis) -> Self {
+        let all: Vec<f64> = analysis
+            .results
+            .iter()
+            .flat_map(|(_, runs)| runs.iter().map(|r| r.final_best()))
+            .collect();
+        let top = all.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+        let bottom = all.iter().cloned().fold(f64::INFINITY, f64::min);
+        let tolerance = 0.001 * (top - bottom);
+        let (mut ceiling, mut floor) = (Vec::new(), Vec::new());
+        for (condition, runs) in &analysis.results {
+            if runs.is_empty() || top.partial_cmp(&bottom) != Some(std::cmp::Ordering::Greater) {
+                continue;
+            }
+            let near =
+                |v: f64| runs.iter().filter(move |r| (r.final_best() - v).abs() <= tolerance);
+            if 2 * near(top).count() >= runs.len() {
+                ceiling.push(condition.clone());
+            }
+            if 2 * near(bottom).count() >= runs.len() {
+                floor.push(condition.clone());
+            }
+        }
+        Self { ceiling, floor }
+    }
+
+    /// Why a claim about `conditions` cannot be judged, if one of them is at a bound.
+    fn problem(&self, conditions: &[&Condition]) -> Option<String> {
+        let at = |list: &[Condition]| -> Vec<String> {
+            conditions.iter().filter(|c| list.contains(c)).map(|c| c.label()).collect()
+        };
+        let (ceiling, floor) = (at(&self.ceiling), at(&self.floor));
+        match (ceiling.is_empty(), floor.is_empty()) {
+            (true, true) => None,
+            (false, _) => Some(format!(
+                "at the ceiling (half the runs or more end at the best final return of the \
+                 experiment): {}",
+                ceiling.join(", ")
+            )),
+            (true, false) => Some(format!(
+                "at the floor (half the runs or more end at the worst final return of the \
+                 experiment): {}",
+                floor.join(", ")
+            )),
+        }
+    }
+}
+
 /// The section that checks the paper's claims.
 fn claims(analysis: &Analysis, rows: &[TableRow]) -> String {
     let exp = &analysis.experiment;
     let mut md = String::from("## The paper's claims, checked against these numbers\n\n");
-    let _ = writeln!(
-        md,
-        "The simulated decision maker was not tuned to produce these outcomes: it has the \
-         defaults of `ibo-interactive`. \"Significant\" means p < {ALPHA} (Mann-Whitney U), \
-         uncorrected for multiple comparisons.\n"
-    );
     let ei = rows.iter().find(|r| r.condition == Condition::Baseline(Baseline::Ei));
     let ibo: Vec<&TableRow> = rows.iter().filter(|r| r.condition.mode().is_some()).collect();
     let (Some(ei), false) = (ei, ibo.is_empty()) else {
         md.push_str("No claim to check: the config has no EI baseline or no IBO condition.\n");
         return md;
     };
-    let verdict = |ok: bool| if ok { "**Reproduced.**" } else { "**Not reproduced.**" };
-
-    // 1. All IBO conditions end above the EI baseline.
-    let above: Vec<&&TableRow> = ibo.iter().filter(|r| r.summary.mean > ei.summary.mean).collect();
-    let significant = ibo
-        .iter()
-        .filter(|r| {
-            r.summary.mean > ei.summary.mean
-                && r.versus_ei.is_some_and(|v| v.mann_whitney_p < ALPHA)
-        })
-        .count();
+    let ei_finals = analysis.finals(&ei.condition);
+    let margin = 0.5 * ei.summary.sd;
     let _ = writeln!(
         md,
-        "1. *All IBO conditions end above the EI baseline* (paper: \"IBO can outperform the \
-         baseline in all experiments\", Fig. 2d; Fig. 3 and 4 say the same for Reacher and the \
-         robot). {} {} of {} IBO conditions end with a higher mean than EI ({}), {} of them \
-         significantly. Below or equal: {}.\n",
-        verdict(above.len() == ibo.len()),
-        above.len(),
-        ibo.len(),
-        fmt(ei.summary.mean),
-        significant,
-        list(
-            ibo.iter()
-                .filter(|r| r.summary.mean <= ei.summary.mean)
-                .map(|r| { format!("{} ({})", r.condition.label(), fmt(r.summary.mean)) })
-        )
+        "Each claim is judged by a rule fixed before the runs: it **holds**, **does not hold**, \
+         or is **inconclusive**. A claim is inconclusive when a bound decides it: when EI, \
+         the reference of a comparison, sits at the ceiling or the floor, when conditions called \
+         alike share a bound, or when spreads are compared with a condition at a bound (at a \
+         bound: half its runs or more within 0.1 % of the range from the best or the worst final \
+         return of the experiment). It is also inconclusive when the test can say neither. \
+         \"Higher\" and \"lower\" are the Mann-Whitney U test at p < {ALPHA}, uncorrected for \
+         multiple comparisons. \"Alike\" is an equivalence test: two one-sided Welch t-tests \
+         (TOST) at p < {ALPHA} with the margin delta = half the sd of EI's final returns \
+         (delta = {}, a medium effect in Cohen's terms). The simulated decision maker has the \
+         defaults of `ibo-interactive` and was not tuned to produce these outcomes.\n",
+        fmt(margin)
+    );
+    let bounds = Bounds::of(analysis);
+    let alike =
+        |a: &[f64], b: &[f64]| margin > 0.0 && tost_welch(a, b, margin).is_ok_and(|p| p < ALPHA);
+    let mwu = |a: &[f64], b: &[f64]| mann_whitney_u(a, b).map(|t| t.p_value).unwrap_or(1.0);
+    let mut number = 0;
+    let mut item = |md: &mut String, text: String| {
+        number += 1;
+        let _ = writeln!(md, "{number}. {text}\n");
+    };
+
+    // IBO conditions end above the EI baseline.
+    let above_ei = |conditions: &[&TableRow]| -> (Verdict, String) {
+        let mut higher = Vec::new();
+        let mut lower = Vec::new();
+        let mut same = Vec::new();
+        let mut open = Vec::new();
+        for r in conditions {
+            let finals = analysis.finals(&r.condition);
+            let label = format!(
+                "{} ({}, median {})",
+                r.condition.label(),
+                fmt(r.summary.mean),
+                fmt(r.summary.median)
+            );
+            if mwu(&finals, &ei_finals) < ALPHA {
+                if tends_higher(&finals, &ei_finals) {
+                    higher.push(label);
+                } else {
+                    lower.push(label);
+                }
+            } else if alike(&finals, &ei_finals) {
+                same.push(label);
+            } else {
+                open.push(label);
+            }
+        }
+        // A condition at a bound can still be higher than EI (the test handles ties); only EI
+        // at a bound leaves nothing to be higher or lower than.
+        let verdict = if let Some(problem) = bounds.problem(&[&ei.condition]) {
+            Verdict::Inconclusive(problem)
+        } else if !lower.is_empty() || !same.is_empty() {
+            Verdict::DoesNotHold
+        } else if open.is_empty() {
+            Verdict::Holds
+        } else {
+            Verdict::Inconclusive(format!(
+                "{} of {} conditions are neither higher than EI nor alike",
+                open.len(),
+                conditions.len()
+            ))
+        };
+        let detail = format!(
+            "EI ends at {} (median {}). Higher: {}. Lower: {}. Alike: {}. Neither: {}.",
+            fmt(ei.summary.mean),
+            fmt(ei.summary.median),
+            list(higher.into_iter()),
+            list(lower.into_iter()),
+            list(same.into_iter()),
+            list(open.into_iter())
+        );
+        (verdict, detail)
+    };
+    let (verdict, detail) = above_ei(&ibo);
+    item(
+        &mut md,
+        format!(
+            "*Every IBO condition ends above the EI baseline* (paper: \"IBO can outperform the \
+             baseline in all experiments\", Fig. 2d; Figs. 3 and 4 say the same for Reacher and \
+             the robot). Rule: every IBO condition is higher than EI. {} {detail}",
+            verdict.show()
+        ),
     );
 
-    let third = exp.episodes / 3;
-    if third > exp.initial_points && third < exp.episodes {
-        let ei_then =
-            analysis.mean_at(&Condition::Baseline(Baseline::Ei), third).unwrap_or(f64::NAN);
-        let ahead = ibo
+    // The baseline falls behind after 35 episodes (CartPole).
+    let environment = exp.environment();
+    if environment.starts_with("cartpole") {
+        let from = 35;
+        let checkpoints: Vec<usize> =
+            analysis.checkpoints().into_iter().filter(|&c| c >= from).collect();
+        let verdict = if exp.episodes <= from {
+            Verdict::Inconclusive(format!("the runs are {} episodes long", exp.episodes))
+        } else {
+            let behind_everywhere = checkpoints.iter().all(|&c| {
+                let ei_then = analysis.mean_at(&ei.condition, c).unwrap_or(f64::NAN);
+                ibo.iter().all(|r| analysis.mean_at(&r.condition, c).is_some_and(|v| v > ei_then))
+            });
+            if let Some(problem) = bounds.problem(&[&ei.condition]) {
+                Verdict::Inconclusive(problem)
+            } else if behind_everywhere {
+                Verdict::Holds
+            } else {
+                Verdict::DoesNotHold
+            }
+        };
+        let at: Vec<String> = checkpoints
             .iter()
-            .filter(|r| analysis.mean_at(&r.condition, third).is_some_and(|v| v > ei_then))
-            .count();
-        let _ = writeln!(
-            md,
-            "   During the run (the paper: the baseline \"cannot keep up with any of the IBO \
-             results beyond 35 episodes\"): after episode {third}, {ahead} of {} IBO conditions \
-             have a higher mean current best than EI ({}).\n",
-            ibo.len(),
-            fmt(ei_then)
+            .map(|&c| {
+                let ei_then = analysis.mean_at(&ei.condition, c).unwrap_or(f64::NAN);
+                let ahead = ibo
+                    .iter()
+                    .filter(|r| analysis.mean_at(&r.condition, c).is_some_and(|v| v > ei_then))
+                    .count();
+                format!("episode {c}: {ahead} of {} ahead of EI's {}", ibo.len(), fmt(ei_then))
+            })
+            .collect();
+        item(
+            &mut md,
+            format!(
+                "*The baseline cannot keep up with any IBO condition beyond 35 episodes* (paper, \
+                 Fig. 2). Rule: at every checkpoint from episode {from} on, every IBO condition's \
+                 mean current best is above EI's (means, no test). {}{}",
+                verdict.show(),
+                if at.is_empty() { String::new() } else { format!(" {}.", at.join(", ")) }
+            ),
         );
     }
 
-    // 2. Mixture conditions end close to each other.
+    // Mixture conditions end alike.
     let mixtures: Vec<&&TableRow> =
         ibo.iter().filter(|r| r.condition.mode() == Some(Mode::Mixture)).collect();
     if mixtures.len() >= 2 {
-        let means: Vec<f64> = mixtures.iter().map(|r| r.summary.mean).collect();
-        let spread = means.iter().cloned().fold(f64::NEG_INFINITY, f64::max)
-            - means.iter().cloned().fold(f64::INFINITY, f64::min);
-        let mut min_p: f64 = 1.0;
-        let mut max_d: f64 = 0.0; // largest pairwise Cohen's d
+        let (mut different, mut equivalent, mut pairs) = (0, 0, 0);
+        let mut smallest_p: f64 = 1.0;
         for (i, a) in mixtures.iter().enumerate() {
             for b in &mixtures[i + 1..] {
-                let fa = analysis.finals(&a.condition);
-                let fb = analysis.finals(&b.condition);
-                if let Ok(t) = mann_whitney_u(&fa, &fb) {
-                    min_p = min_p.min(t.p_value);
+                let (fa, fb) = (analysis.finals(&a.condition), analysis.finals(&b.condition));
+                pairs += 1;
+                let p = mwu(&fa, &fb);
+                smallest_p = smallest_p.min(p);
+                if p < ALPHA {
+                    different += 1;
+                } else if alike(&fa, &fb) {
+                    equivalent += 1;
                 }
-                let pooled = (0.5 * (a.summary.sd.powi(2) + b.summary.sd.powi(2))).sqrt();
-                let diff = (a.summary.mean - b.summary.mean).abs();
-                let d = if pooled > 0.0 {
-                    diff / pooled
-                } else if diff > 0.0 {
-                    f64::INFINITY
-                } else {
-                    0.0
-                };
-                max_d = max_d.max(d);
             }
         }
-        let close = min_p >= ALPHA && max_d < 0.5;
-        let gap = means.iter().sum::<f64>() / means.len() as f64 - ei.summary.mean;
-        let _ = writeln!(
-            md,
-            "2. *The mixture conditions end close to each other, whatever the metric* (paper: \
-             \"the mixture experiments perform almost identically in both the mean and the \
-             variance, independent of the IM\"). Rule: no pair differs significantly and \
-             every pairwise Cohen's d is below 0.5. {} Means {} (spread {}, against a mean gain \
-             of {} over EI); sds {}; largest pairwise d = {}; smallest pairwise Mann-Whitney \
-             p = {}{}.\n",
-            verdict(close),
-            list(mixtures.iter().map(|r| format!("{} {}", metric_of(r), fmt(r.summary.mean)))),
-            fmt(spread),
-            fmt(gap),
-            list(mixtures.iter().map(|r| fmt(r.summary.sd))),
-            fmt(max_d),
-            fmt_p(min_p),
-            if min_p >= ALPHA {
-                " (no pair differs significantly; with this many runs that is weak evidence of \
-                 equality)"
-            } else {
-                ""
-            }
+        // Two mixtures at the same bound would look alike because of the bound.
+        let compared: Vec<&Condition> = mixtures.iter().map(|r| &r.condition).collect();
+        let at_ceiling = compared.iter().filter(|c| bounds.ceiling.contains(c)).count();
+        let at_floor = compared.iter().filter(|c| bounds.floor.contains(c)).count();
+        let verdict = if different > 0 {
+            Verdict::DoesNotHold
+        } else if at_ceiling >= 2 || at_floor >= 2 {
+            Verdict::Inconclusive(bounds.problem(&compared).unwrap_or_default())
+        } else if equivalent == pairs {
+            Verdict::Holds
+        } else {
+            Verdict::Inconclusive(format!(
+                "{} of {pairs} pairs neither differ nor are shown alike within delta",
+                pairs - equivalent
+            ))
+        };
+        item(
+            &mut md,
+            format!(
+                "*The mixture conditions end alike, whatever the metric* (paper: \"the mixture \
+                 experiments perform almost identically in both the mean and the variance, \
+                 independent of the IM\", Fig. 2d). Rule: every pair is alike (TOST). {} Means \
+                 {}; sds {}; {different} of {pairs} pairs differ, {equivalent} are alike; \
+                 smallest pairwise Mann-Whitney p = {}.",
+                verdict.show(),
+                list(mixtures.iter().map(|r| format!("{} {}", metric_of(r), fmt(r.summary.mean)))),
+                list(mixtures.iter().map(|r| fmt(r.summary.sd))),
+                fmt_p(smallest_p)
+            ),
         );
     }
 
-    // 3. Shaping with the regular metric is a staircase.
-    let shaping_regular = analysis.interactive(Mode::Shaping, MetricName::Regular);
-    let mixture_regular = analysis.interactive(Mode::Mixture, MetricName::Regular);
-    if let Some(Staircase { gain_share: share, episode_share: dm_share }) =
-        shaping_regular.and_then(|c| analysis.staircase(c, 0))
-    {
-        let late = shaping_regular.and_then(|c| analysis.staircase(c, 55));
-        let mixture = mixture_regular.and_then(|c| analysis.staircase(c, 0));
-        let _ = writeln!(
-            md,
-            "3. *Shaping alone with the regular metric improves mainly at interaction episodes, \
-             a staircase* (paper: \"from the 55th episode on there is no improvement away from \
-             the interaction episodes\", Fig. 2b). {} In shaping / regular, {} % of the total \
-             gain of the best return after the initial design came in DM episodes, which are \
-             {} % of those episodes{}{}.\n",
-            verdict(share > 0.5),
-            pct(share),
-            pct(dm_share),
-            match late {
-                Some(late) if exp.episodes > 55 => {
-                    format!(
-                        "; from episode 55 on {} % of the gain in {} % of the episodes",
-                        pct(late.gain_share),
-                        pct(late.episode_share)
-                    )
-                }
-                _ => String::new(),
-            },
-            match mixture {
-                Some(m) => {
-                    format!(" (mixture / regular, for comparison: {} %)", pct(m.gain_share))
-                }
-                None => String::new(),
+    // Shaping with the regular metric is a staircase from episode 55 on.
+    if let Some(shaping) = analysis.interactive(Mode::Shaping, MetricName::Regular) {
+        const FROM: usize = 55;
+        let late = analysis.staircase(shaping, FROM);
+        let verdict = match late {
+            _ if exp.episodes <= FROM => {
+                Verdict::Inconclusive(format!("the runs are {} episodes long", exp.episodes))
             }
+            Some(l) if l.episode_share == 0.0 => {
+                Verdict::Inconclusive("no DM episode from episode 55 on".into())
+            }
+            Some(l) if !l.gain_share.is_finite() => {
+                Verdict::Inconclusive("the best return does not improve from episode 55 on".into())
+            }
+            Some(l) if l.gain_share >= 0.8 => Verdict::Holds,
+            Some(_) => Verdict::DoesNotHold,
+            None => Verdict::Inconclusive("no episodes from 55 on".into()),
+        };
+        let numbers = match late {
+            Some(l) => format!(
+                "From episode 55 on, {} % of shaping / regular's gain of the best return came in \
+                 DM episodes, which are {} % of those episodes",
+                pct(l.gain_share),
+                pct(l.episode_share)
+            ),
+            None => "No episode from 55 on".into(),
+        };
+        let whole = analysis
+            .staircase(shaping, 0)
+            .map(|w| format!("; over the whole run, {} % of the gain", pct(w.gain_share)))
+            .unwrap_or_default();
+        item(
+            &mut md,
+            format!(
+                "*Shaping alone with the regular metric improves only at interaction episodes \
+                 from the 55th episode on, a staircase* (paper, Fig. 2b). Rule: at least 80 % of \
+                 the gain from episode 55 on comes in DM episodes. {} {numbers}{whole}.",
+                verdict.show()
+            ),
         );
     }
 
-    // 4. Preference: least improvement of the mean, least variance.
-    /// Mean over a mode's metrics of the final return's mean and sd.
-    struct ModeSummary {
-        mean: f64,
-        sd: f64,
-    }
-    let by_mode = |mode: Mode| -> Option<ModeSummary> {
+    // Preference: least improvement of the mean, least variance.
+    let by_mode = |mode: Mode| -> Option<(f64, f64, Vec<&Condition>)> {
         let of: Vec<&&TableRow> = ibo.iter().filter(|r| r.condition.mode() == Some(mode)).collect();
         if of.is_empty() {
             return None;
         }
         let n = of.len() as f64;
-        Some(ModeSummary {
-            mean: of.iter().map(|r| r.summary.mean).sum::<f64>() / n,
-            sd: of.iter().map(|r| r.summary.sd).sum::<f64>() / n,
-        })
+        Some((
+            of.iter().map(|r| r.summary.mean).sum::<f64>() / n,
+            of.iter().map(|r| r.summary.sd).sum::<f64>() / n,
+            of.iter().map(|r| &r.condition).collect(),
+        ))
     };
     if let (Some(p), Some(s), Some(m)) =
         (by_mode(Mode::Preference), by_mode(Mode::Shaping), by_mode(Mode::Mixture))
     {
-        let lowest_mean = p.mean <= s.mean && p.mean <= m.mean;
-        let lowest_sd = p.sd <= s.sd && p.sd <= m.sd;
-        let _ = writeln!(
-            md,
-            "4. *Preference improves the mean least but reduces the variance most* (Fig. 2a). \
-             {} Averaged over the metrics, mean final return / sd: preference {} / {}, shaping \
-             {} / {}, mixture {} / {} (least mean: {}; least sd: {}).\n",
-            verdict(lowest_mean && lowest_sd),
-            fmt(p.mean),
-            fmt(p.sd),
-            fmt(s.mean),
-            fmt(s.sd),
-            fmt(m.mean),
-            fmt(m.sd),
-            if lowest_mean { "yes" } else { "no" },
-            if lowest_sd { "yes" } else { "no" }
+        let lowest_mean = p.0 <= s.0 && p.0 <= m.0;
+        let lowest_sd = p.1 <= s.1 && p.1 <= m.1;
+        let all: Vec<&Condition> = p.2.iter().chain(&s.2).chain(&m.2).cloned().collect();
+        let verdict = match bounds.problem(&all) {
+            Some(problem) => Verdict::Inconclusive(problem),
+            None if lowest_mean && lowest_sd => Verdict::Holds,
+            None => Verdict::DoesNotHold,
+        };
+        item(
+            &mut md,
+            format!(
+                "*Preference improves the mean least but reduces the variance most* (Fig. 2a). \
+                 Rule: averaged over the metrics, preference has the lowest mean and the lowest \
+                 sd of the three modes (point estimates, no test). {} Mean / sd: preference {} \
+                 / {}, shaping {} / {}, mixture {} / {}.",
+                verdict.show(),
+                fmt(p.0),
+                fmt(p.1),
+                fmt(s.0),
+                fmt(s.1),
+                fmt(m.0),
+                fmt(m.1)
+            ),
         );
     }
 
-    // 5. Against a strong optimizer.
+    // The reaching tasks: the share of runs that reach the target.
+    let max_steps = exp.task().environment().map(|e| e.max_steps()).unwrap_or(0);
+    let reaching = environment.starts_with("reacher") || environment.starts_with("panda");
+    if reaching && max_steps > 0 {
+        // A run reached the target when its best return beats a timeout's, -max_steps.
+        let threshold = -(max_steps as f64);
+        let reached = |c: &Condition| {
+            let finals = analysis.finals(c);
+            (finals.iter().filter(|v| **v > threshold).count(), finals.len())
+        };
+        let (ei_hit, ei_n) = reached(&ei.condition);
+        if environment.starts_with("reacher") {
+            let verdict =
+                if ei_hit * 5 >= ei_n * 4 { Verdict::Holds } else { Verdict::DoesNotHold };
+            item(
+                &mut md,
+                format!(
+                    "*The baseline has no great difficulty in finding the solution* (paper, \
+                     Reacher). Rule: at least 80 % of EI's runs reach the target (a best return \
+                     above {threshold}, the score of a timeout). {} {ei_hit} of {ei_n} EI runs \
+                     reach it.",
+                    verdict.show()
+                ),
+            );
+            let improved: Vec<&&TableRow> = ibo
+                .iter()
+                .filter(|r| r.summary.mean > ei.summary.mean && r.summary.sd < ei.summary.sd)
+                .collect();
+            let (verdict, detail) = above_ei(&ibo);
+            let verdict = match verdict {
+                Verdict::Holds if improved.len() == ibo.len() => Verdict::Holds,
+                Verdict::Holds => Verdict::DoesNotHold,
+                other => other,
+            };
+            item(
+                &mut md,
+                format!(
+                    "*All variants improve the performance and reduce the variance* (paper, Fig. \
+                     3). Rule: every IBO condition is higher than EI and has a smaller sd. {} {} \
+                     of {} IBO conditions have both a higher mean and a smaller sd than EI (sd \
+                     {}). {detail}",
+                    verdict.show(),
+                    improved.len(),
+                    ibo.len(),
+                    fmt(ei.summary.sd)
+                ),
+            );
+        }
+        if environment.starts_with("panda") {
+            let shown = [
+                (Mode::Preference, MetricName::Improvement),
+                (Mode::Shaping, MetricName::Random),
+                (Mode::Mixture, MetricName::Regular),
+            ];
+            let fig4: Vec<&TableRow> = ibo
+                .iter()
+                .filter(|r| {
+                    shown.iter().any(|(m, k)| {
+                        r.condition.mode() == Some(*m) && r.condition.metric() == Some(*k)
+                    })
+                })
+                .cloned()
+                .collect();
+            if !fig4.is_empty() {
+                let (verdict, detail) = above_ei(&fig4);
+                item(
+                    &mut md,
+                    format!(
+                        "*The robot's three IBO conditions end above the baseline* (paper, Fig. \
+                         4: preference / improvement, shaping / random, mixture / regular). \
+                         Rule: each is higher than EI. {} {detail}",
+                        verdict.show()
+                    ),
+                );
+            }
+        }
+        let rates: Vec<String> = rows
+            .iter()
+            .map(|r| {
+                let (hit, n) = reached(&r.condition);
+                format!("{} {hit}/{n}", r.condition.label())
+            })
+            .collect();
+        let _ = writeln!(
+            md,
+            "Runs that reach the target (best return above {threshold}): {}.\n",
+            list(rates.into_iter())
+        );
+    }
+
+    // Against a strong optimizer.
     if let Some(strong) = rows.iter().find(|r| r.condition == Condition::Strong) {
         let best =
             ibo.iter().max_by(|a, b| a.summary.mean.total_cmp(&b.summary.mean)).expect("non-empty");
         let beaten = ibo.iter().filter(|r| r.summary.mean > strong.summary.mean).count();
         let _ = writeln!(
             md,
-            "5. *Not a claim of the paper: how much does the simulated human add over a good \
-             optimizer?* The strong baseline ({}) ends at {} against EI's {}; {} of {} IBO \
+            "Not a claim of the paper: how much does the simulated human add over a good \
+             optimizer? The strong baseline ({}) ends at {} against EI's {}; {} of {} IBO \
              conditions end above it; the best, {}, at {}.\n",
             strong.condition.label(),
             fmt(strong.summary.mean),
@@ -350,6 +602,130 @@ fn claims(analysis: &Analysis, rows: &[TableRow]) -> String {
             fmt(best.summary.mean)
         );
     }
+    md
+}
+
+/// Where this experiment departs from the paper's setup, as far as the paper describes it.
+fn deviations(analysis: &Analysis) -> String {
+    let exp = &analysis.experiment;
+    let environment = exp.environment();
+    let mut md = String::from("## Deviations from the paper\n\n");
+    let mut line = |text: String| {
+        let _ = writeln!(md, "- {text}");
+    };
+    line(format!(
+        "Task `{environment}`: {} The paper's own environments, rewards and hyperparameters \
+         are on its supplementary pages, which this report does not use.",
+        exp.task().config().description
+    ));
+    if environment.starts_with("panda") {
+        line(
+            "The robot is simulated (a planar Cartesian velocity interface within Franka's \
+             published limits), not the real Franka Emika Panda of the paper."
+                .into(),
+        );
+    }
+    line(
+        "Model of the paper's conditions: a GP with one lengthscale, Matern 3/2 and plain \
+         marginal likelihood, as the paper describes. The strong baseline uses the library's \
+         default model instead and is not a condition of the paper."
+            .into(),
+    );
+    line(format!(
+        "The paper does not say how it maximizes PEI. Here it is the best of {} candidates \
+         drawn from the proposal per ask, with no local search.",
+        exp.candidates
+    ));
+    line(format!(
+        "The decision maker is simulated, not a person. It knows the task's reference solution \
+         x_ref. It moves the {} parameters of x_best that are farthest from x_ref {} of the way \
+         toward it, with hand noise of sd {} of each range, and it prefers the {} closest \
+         ones. It never looks at a rollout.",
+        exp.decision_maker.dims,
+        exp.decision_maker.step,
+        exp.decision_maker.noise_sd,
+        exp.decision_maker.dims
+    ));
+    line(
+        "The paper's improvement metric gives no formula. Here the rate is the best-so-far \
+         return's improvement over the last `window` completed episodes, relative to its value \
+         at the start of the window, per episode. After a query it waits `window` episodes."
+            .into(),
+    );
+    let paper_runs = if environment.starts_with("panda") { 10 } else { 25 };
+    if exp.runs != paper_runs {
+        line(format!("{} runs per condition, where the paper has {paper_runs}.", exp.runs));
+    }
+    md.push('\n');
+    md
+}
+
+/// Whether a run of `a` beats a run of `b` in more than half of the pairs (ties count half):
+/// the direction of the Mann-Whitney U statistic.
+fn tends_higher(a: &[f64], b: &[f64]) -> bool {
+    mann_whitney_u(a, b).is_ok_and(|t| t.statistic > 0.5 * (a.len() * b.len()) as f64)
+}
+
+/// The metrics of each mode compared at an equal number of interactions: the best return
+/// right after each run's K-th DM episode, with K the smallest number of DM episodes any run
+/// of the mode's conditions had.
+fn equal_interactions(analysis: &Analysis) -> String {
+    let mut md = String::from(
+        "## The metrics at equal numbers of interactions\n\n\
+         The metrics ask different numbers of times (DM/run above). So within each mode, every \
+         metric is also read at the same number of interactions K. K is the fewest DM episodes \
+         of any run of that mode. The value read is the mean (median) best return right after \
+         each run's K-th DM episode, and the episode at which that happened.\n\n\
+         | mode | K | metric | best after the K-th interaction | at episode (mean) |\n\
+         |---|---:|---|---:|---:|\n",
+    );
+    let mut any = false;
+    for mode in [Mode::Preference, Mode::Shaping, Mode::Mixture] {
+        let conditions: Vec<(&Condition, &Vec<super::analysis::RunCurve>)> = analysis
+            .results
+            .iter()
+            .filter(|(c, runs)| c.mode() == Some(mode) && c.in_flight() == 1 && !runs.is_empty())
+            .map(|(c, runs)| (c, runs))
+            .collect();
+        let Some(k) =
+            conditions.iter().flat_map(|(_, runs)| runs.iter().map(|r| r.interactions())).min()
+        else {
+            continue;
+        };
+        if k == 0 || conditions.len() < 2 {
+            continue;
+        }
+        any = true;
+        for (condition, runs) in conditions {
+            let mut best = Vec::new();
+            let mut episodes = Vec::new();
+            for run in runs {
+                let at = run
+                    .sources
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, s)| **s == ibo_interactive::Source::Dm)
+                    .nth(k - 1)
+                    .map(|(e, _)| e)
+                    .expect("every run has at least K DM episodes");
+                best.push(run.best[at]);
+                episodes.push((at + 1) as f64);
+            }
+            let _ = writeln!(
+                md,
+                "| {} | {k} | {} | {} ({}) | {:.1} |",
+                mode,
+                condition.metric().map(|m| m.name()).unwrap_or("-"),
+                fmt(crate::stats::mean(&best)),
+                fmt(crate::stats::quantile(&best, 0.5)),
+                crate::stats::mean(&episodes)
+            );
+        }
+    }
+    if !any {
+        return String::new();
+    }
+    md.push('\n');
     md
 }
 
