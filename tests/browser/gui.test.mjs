@@ -289,7 +289,7 @@ test('a person shapes the best CartPole policy, marks a parameter preferred and 
   }
 });
 
-for (const env of ['panda', 'reacher']) {
+for (const env of ['panda', 'reacher', 'panda-cartesian']) {
   test(`the ${env} page animates the rollout and its JS preview matches the Rust policy`, async () => {
     const session = join(scratch, `${env}.sqlite`);
     const { url, child } = await serve(['--env', env, '--every', '3', '--init', '3', '--session', session]);

@@ -36,6 +36,22 @@ pub struct ReportArgs {
     pub csv: bool,
 }
 
+#[derive(Args, Debug)]
+pub struct SweepArgs {
+    /// The sweep file: an experiment config with one IBO condition and a [sweep] table, e.g.
+    /// configs/sweep/reacher-near.toml.
+    pub config: PathBuf,
+    /// Output folder: the figure, the report, and every setting's results under runs/.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Worker threads.
+    #[arg(long, default_value_t = 2)]
+    pub jobs: usize,
+    /// No progress bars.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
 /// The runner's error in the CLI's words: the options it names get their flags.
 fn with_flags(error: ibo_experiments::Error) -> anyhow::Error {
     use ibo_experiments::Error;
@@ -104,5 +120,16 @@ pub fn report(args: ReportArgs) -> Result<()> {
     }
     let files = write_report(&args.dir, &out)?;
     println!("{}", files.markdown.display());
+    Ok(())
+}
+
+pub fn sweep(args: SweepArgs) -> Result<()> {
+    if args.jobs == 0 {
+        bail!("--jobs must be at least 1");
+    }
+    let sweep = ibo_experiments::sweep::Sweep::from_file(&args.config)?;
+    let results = sweep.run(&args.out, args.jobs, !args.quiet)?;
+    let report = sweep.write(&args.out, &results)?;
+    println!("{}", report.display());
     Ok(())
 }

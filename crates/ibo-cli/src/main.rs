@@ -38,6 +38,9 @@ enum Command {
     Experiment(experiment::ExperimentArgs),
     /// Write the figures and the report of an experiment's results folder.
     Report(experiment::ReportArgs),
+    /// Sweep the simulated decision maker's quality: one IBO condition's gain over EI per DM
+    /// setting, drawn as one figure.
+    Sweep(experiment::SweepArgs),
     /// Open the web GUI: run a session with you, in the browser, as the decision maker.
     Serve(Box<serve::ServeArgs>),
     /// Print a summary of a session file and export it as CSV or JSON.
@@ -54,6 +57,7 @@ fn main() {
         Command::Ros2(args) => ros2::run(args),
         Command::Experiment(args) => experiment::run(args),
         Command::Report(args) => experiment::report(args),
+        Command::Sweep(args) => experiment::sweep(args),
         Command::Serve(args) => serve::run(*args),
         Command::Session(args) => serve::run_session(args),
     };

@@ -33,10 +33,13 @@
 //! regular = { every = 25 }
 //! improvement = { window = 10, threshold = 0.001 }
 //!
-//! [decision_maker]                  # the simulated DM (knows the task's x_ref)
+//! [decision_maker]                  # the simulated DM
+//! # kind = "oracle"                 # optional: "oracle" (knows the task's x_ref, default) or
+//! #                                 # "rollout" (edits what it sees in x_best's rollout)
 //! dims = 2
 //! step = 0.5
 //! noise_sd = 0.02
+//! # error_rate = 0.1                # optional, rollout only: share of wrong answers
 //! ```
 
 use crate::condition::{Baseline, Condition, MetricName};
@@ -188,23 +191,55 @@ pub struct RawImprovement {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawDecisionMaker {
+    /// Optional: `oracle` (default; moves toward the task's reference solution) or `rollout`
+    /// (looks at the rollout of x_best and edits what it sees, [`crate::rollout_dm`]).
+    #[serde(default, skip_serializing_if = "DmKind::is_oracle")]
+    pub kind: DmKind,
     /// Dimensions shaped and preferred per interaction.
     pub dims: i64,
-    /// Fraction of the way toward x_ref.
+    /// Fraction of the way toward x_ref (oracle) or of the edit read off the rollout.
     pub step: f64,
     /// Hand noise, fraction of each range.
     pub noise_sd: f64,
+    /// Optional, rollout DM only: probability that an answer is wrong (default 0).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub error_rate: f64,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
+}
+
+/// Which simulated decision maker answers the queries.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DmKind {
+    /// `ibo_interactive::SimulatedDecisionMaker`: moves toward the reference solution.
+    #[default]
+    Oracle,
+    /// [`crate::rollout_dm::RolloutDecisionMaker`]: edits what it sees in the rollout.
+    Rollout,
+}
+
+impl DmKind {
+    fn is_oracle(&self) -> bool {
+        *self == Self::Oracle
+    }
 }
 
 /// The simulated decision maker's validated settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DecisionMakerSettings {
+    /// Which DM.
+    pub kind: DmKind,
     /// Dimensions shaped and preferred per interaction, `1..=d`.
     pub dims: usize,
-    /// Fraction of the way toward x_ref, in `(0, 1]`.
+    /// Fraction of the way toward x_ref (or of the rollout DM's edit), in `(0, 1]`.
     pub step: f64,
     /// Hand-noise sd as a fraction of each parameter's range, `>= 0`.
     pub noise_sd: f64,
+    /// Probability of a wrong answer (rollout DM), in `[0, 1]`.
+    pub error_rate: f64,
 }
 
 /// A validated experiment: the trusted form of a config file.
@@ -528,8 +563,42 @@ impl Experiment {
                 "must be finite and >= 0: a fraction of each parameter's range".into(),
             ));
         }
-        let decision_maker =
-            DecisionMakerSettings { dims: dm.dims as usize, step: dm.step, noise_sd: dm.noise_sd };
+        if !(0.0..=1.0).contains(&dm.error_rate) {
+            return Err(bad(
+                "decision_maker.error_rate",
+                dm.error_rate.to_string(),
+                "must lie in [0, 1]: the probability that an answer is wrong".into(),
+            ));
+        }
+        match dm.kind {
+            DmKind::Oracle if dm.error_rate > 0.0 => {
+                return Err(bad(
+                    "decision_maker.error_rate",
+                    dm.error_rate.to_string(),
+                    "needs decision_maker.kind = \"rollout\": the oracle never answers wrong"
+                        .into(),
+                ))
+            }
+            DmKind::Rollout if !crate::rollout_dm::supports(&task) => {
+                return Err(bad(
+                    "decision_maker.kind",
+                    "\"rollout\"".into(),
+                    format!(
+                        "the rollout DM reads CartPole state-basis, Reacher time-basis and Panda \
+                         ProMP tasks, not `{}`; use \"oracle\"",
+                        task.name()
+                    ),
+                ))
+            }
+            _ => {}
+        }
+        let decision_maker = DecisionMakerSettings {
+            kind: dm.kind,
+            dims: dm.dims as usize,
+            step: dm.step,
+            noise_sd: dm.noise_sd,
+            error_rate: dm.error_rate,
+        };
         let problem = Problem::Task(task.name().parse().expect("a shipped task's name"));
         Ok(Self {
             raw,
@@ -572,9 +641,11 @@ impl Experiment {
         }
         conditions.push(Condition::Strong);
         let decision_maker = DecisionMakerSettings {
+            kind: DmKind::Oracle,
             dims: DEFAULT_DIMS,
             step: DEFAULT_STEP,
             noise_sd: DEFAULT_NOISE_SD,
+            error_rate: 0.0,
         };
         let raw = RawConfig {
             name: format!("compare {}", problem.label()),
@@ -601,9 +672,11 @@ impl Experiment {
                 improvement: None,
             },
             decision_maker: RawDecisionMaker {
+                kind: DmKind::Oracle,
                 dims: DEFAULT_DIMS as i64,
                 step: DEFAULT_STEP,
                 noise_sd: DEFAULT_NOISE_SD,
+                error_rate: 0.0,
             },
         };
         Self {

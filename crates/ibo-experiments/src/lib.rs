@@ -32,9 +32,11 @@ pub mod plot;
 pub mod problem;
 pub mod progress;
 pub mod report;
+pub mod rollout_dm;
 pub mod runner;
 pub mod stats;
 pub mod store;
+pub mod sweep;
 
 pub use condition::{Baseline, Condition, MetricName};
 pub use config::Experiment;

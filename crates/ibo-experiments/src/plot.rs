@@ -290,6 +290,133 @@ pub fn curve_panel(
     out
 }
 
+/// One panel of [`sweep_figure`]: a value per setting of one knob, with its 95 % interval.
+#[derive(Debug, Clone)]
+pub struct SweepPanel {
+    /// The knob, e.g. "hand noise sd (fraction of the range)".
+    pub knob: String,
+    /// Which way is a better decision maker, e.g. "better: lower".
+    pub better: String,
+    /// The knob's settings, in the order drawn (evenly spaced).
+    pub settings: Vec<String>,
+    /// The value at each setting.
+    pub mean: Vec<f64>,
+    /// Lower end of each interval.
+    pub low: Vec<f64>,
+    /// Upper end of each interval.
+    pub high: Vec<f64>,
+}
+
+/// Panels side by side in a 2-column grid, one per knob, on a shared y axis: the value at each
+/// setting as a line with points and a 95 % band, and a dashed line at 0.
+pub fn sweep_figure(title: &str, subtitle: &str, panels: &[SweepPanel], y_label: &str) -> String {
+    let (cell_w, cell_h, top) = (WIDTH / 2.0, 300.0, 70.0);
+    let rows = panels.len().div_ceil(2).max(1);
+    let height = top + cell_h * rows as f64 + 10.0;
+    let mut out = String::new();
+    header(&mut out, height, title, subtitle);
+    let (y_lo, y_hi) = range(
+        panels
+            .iter()
+            .flat_map(|p| p.low.iter().chain(&p.high).chain(&p.mean).copied())
+            .chain([0.0]),
+    );
+    for (k, panel) in panels.iter().enumerate() {
+        let (ox, oy) = ((k % 2) as f64 * cell_w, top + (k / 2) as f64 * cell_h);
+        let n = panel.settings.len().max(1);
+        let x = Axis { lo: -0.5, hi: n as f64 - 0.5, from: ox + 90.0, to: ox + cell_w - 20.0 };
+        let y = Axis { lo: y_lo, hi: y_hi, from: oy + cell_h - 80.0, to: oy + 30.0 };
+        for v in ticks(y.lo, y.hi, 5) {
+            let py = y.map(v);
+            let _ = writeln!(
+                out,
+                r##"<line x1="{:.1}" y1="{py:.1}" x2="{:.1}" y2="{py:.1}" stroke="#e3e3e3"/><text x="{:.1}" y="{:.1}" text-anchor="end" font-size="13">{}</text>"##,
+                x.from,
+                x.to,
+                x.from - 6.0,
+                py + 4.0,
+                format_tick(v)
+            );
+        }
+        let zero = y.map(0.0);
+        let _ = writeln!(
+            out,
+            r##"<line x1="{:.1}" y1="{zero:.1}" x2="{:.1}" y2="{zero:.1}" stroke="#333" stroke-dasharray="6 4"/>"##,
+            x.from, x.to
+        );
+        for (i, label) in panel.settings.iter().enumerate() {
+            let px = x.map(i as f64);
+            let _ = writeln!(
+                out,
+                r##"<text x="{px:.1}" y="{:.1}" text-anchor="middle" font-size="13">{}</text>"##,
+                y.from + 18.0,
+                escape(label)
+            );
+        }
+        let _ = writeln!(
+            out,
+            r##"<rect x="{:.1}" y="{:.1}" width="{:.1}" height="{:.1}" fill="none" stroke="#333"/><text x="{:.1}" y="{:.1}" text-anchor="middle" font-size="14">{}</text><text x="{:.1}" y="{:.1}" text-anchor="middle" font-size="12" fill="#555">{}</text>"##,
+            x.from,
+            y.to,
+            x.to - x.from,
+            y.from - y.to,
+            (x.from + x.to) / 2.0,
+            y.from + 40.0,
+            escape(&panel.knob),
+            (x.from + x.to) / 2.0,
+            y.from + 58.0,
+            escape(&panel.better)
+        );
+        let finite: Vec<usize> = (0..panel.mean.len())
+            .filter(|&i| panel.low[i].is_finite() && panel.high[i].is_finite())
+            .collect();
+        if finite.len() >= 2 {
+            let mut points = String::new();
+            for &i in &finite {
+                let _ = write!(points, "{:.1},{:.1} ", x.map(i as f64), y.map(panel.high[i]));
+            }
+            for &i in finite.iter().rev() {
+                let _ = write!(points, "{:.1},{:.1} ", x.map(i as f64), y.map(panel.low[i]));
+            }
+            let _ = writeln!(
+                out,
+                r#"<polygon points="{}" fill="{}" fill-opacity="0.18" stroke="none"/>"#,
+                points.trim_end(),
+                colors::IMPROVEMENT
+            );
+        }
+        let mut line = String::new();
+        for (i, v) in panel.mean.iter().enumerate() {
+            let _ = write!(line, "{:.1},{:.1} ", x.map(i as f64), y.map(*v));
+        }
+        let _ = writeln!(
+            out,
+            r#"<polyline points="{}" fill="none" stroke="{}" stroke-width="2.2"/>"#,
+            line.trim_end(),
+            colors::IMPROVEMENT
+        );
+        for (i, v) in panel.mean.iter().enumerate() {
+            let _ = writeln!(
+                out,
+                r#"<circle cx="{:.1}" cy="{:.1}" r="4" fill="{}"/>"#,
+                x.map(i as f64),
+                y.map(*v),
+                colors::IMPROVEMENT
+            );
+        }
+        let cy = (y.from + y.to) / 2.0;
+        let _ = writeln!(
+            out,
+            r#"<text x="{:.1}" y="{cy:.1}" text-anchor="middle" font-size="13" transform="rotate(-90 {:.1} {cy:.1})">{}</text>"#,
+            ox + 24.0,
+            ox + 24.0,
+            escape(y_label)
+        );
+    }
+    out.push_str("</svg>\n");
+    out
+}
+
 /// Splits `text` at spaces into lines of at most `width` characters.
 fn wrap(text: &str, width: usize) -> Vec<String> {
     let mut lines = vec![String::new()];

@@ -21,9 +21,12 @@
 //! polished by L-BFGS).
 
 use crate::condition::{Baseline, Condition};
+use crate::config::DmKind;
 use crate::config::Experiment;
 use crate::error::{Error, Result};
+use crate::problem::Problem;
 use crate::progress::Progress;
+use crate::rollout_dm::{RolloutDecisionMaker, RolloutSettings};
 use crate::store::{EpisodeRecord, Store};
 use ibo_core::{Acquisition, Objective, OptimizerConfig, Rng, Space};
 use ibo_interactive::decision_maker::NoDecisionMaker;
@@ -391,18 +394,30 @@ pub fn run_one(
     let seed = run_seed(experiment.seed(), run);
     let config = session_config(experiment, &space, condition, seed);
     let mut session = InteractiveOptimizer::new(config).map_err(|e| fail(e.into()))?;
-    let mut dm: Box<dyn DecisionMaker> = if condition.base().mode().is_some() {
-        let settings = experiment.decision_maker;
+    let settings = experiment.decision_maker;
+    let dm_seed = Rng::stream(seed, DM_STREAM).next_u64();
+    let mut dm: Box<dyn DecisionMaker> = if condition.base().mode().is_none() {
+        Box::new(NoDecisionMaker)
+    } else if let (DmKind::Rollout, Problem::Task(task)) = (settings.kind, &problem) {
+        let rollout = RolloutSettings {
+            dims: settings.dims,
+            step: settings.step,
+            noise_sd: settings.noise_sd,
+            error_rate: settings.error_rate,
+        };
+        Box::new(
+            RolloutDecisionMaker::new(task.task(), rollout, dm_seed)
+                .expect("the config checked that the rollout DM reads this task"),
+        )
+    } else {
         let dm = SimulatedDecisionMaker::builder(problem.x_ref())
             .dims(settings.dims)
             .step(settings.step)
             .noise_sd(settings.noise_sd)
-            .seed(Rng::stream(seed, DM_STREAM).next_u64())
+            .seed(dm_seed)
             .build(&space)
             .map_err(|e| fail(e.into()))?;
         Box::new(dm)
-    } else {
-        Box::new(NoDecisionMaker)
     };
     let mut forward =
         Forward { condition, in_flight: condition.in_flight(), run, started: Instant::now(), send };

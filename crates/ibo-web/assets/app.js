@@ -86,6 +86,51 @@ function timeBasisPolicy(rep, theta, dims) {
     return out;
   };
 }
+// d phi_i / ds of the normalized bases: phi_i (sum_j phi_j (s - c_j) - (s - c_i)) / sigma^2.
+function phaseBasisDerivative(n, width) {
+  const centres = n === 1 ? [0.5] : Array.from({ length: n }, (_, i) => i / (n - 1));
+  const sigma = width * (n === 1 ? 1 : 1 / (n - 1));
+  const values = phaseBasis(n, width);
+  return function derivatives(s) {
+    const phi = values(s);
+    const mean = phi.reduce((a, p, j) => a + p * (s - centres[j]), 0);
+    return phi.map((p, i) => p * (mean - (s - centres[i])) / (sigma * sigma));
+  };
+}
+// ProMp (promp.rs): y_d(s) = sum_i theta[d n + i] phi_i(s), s = t / T. With `velocity` output
+// the action is dy/dt for t < T, 0 after; with `position` output it is y(min(s, 1)).
+function proMpPolicy(rep, theta, dims) {
+  const n = rep.bases_per_dimension;
+  const phi = phaseBasis(n, rep.width);
+  const dphi = phaseBasisDerivative(n, rep.width);
+  return function action(t) {
+    const s = t / rep.duration;
+    let p, scale = 1;
+    if (rep.output === 'velocity') {
+      if (s >= 1) return new Array(dims).fill(0);
+      p = dphi(s); scale = 1 / rep.duration;
+    } else {
+      p = phi(Math.min(s, 1));
+    }
+    const out = [];
+    for (let d = 0; d < dims; d++) {
+      let u = 0;
+      for (let i = 0; i < n; i++) u += theta[d * n + i] * p[i];
+      out.push(scale * u);
+    }
+    return out;
+  };
+}
+// The Cartesian path a velocity ProMP commands from `start`: start + y(s) - y(0), over [0, T].
+function proMpPath(rep, theta, start, samples) {
+  const n = rep.bases_per_dimension;
+  const phi = phaseBasis(n, rep.width);
+  const at = (s) => { const p = phi(s); return start.map((_, d) => p.reduce((a, v, i) => a + theta[d * n + i] * v, 0)); };
+  const origin = at(0);
+  const path = [];
+  for (let k = 0; k <= samples; k++) { const y = at(k / samples); path.push(start.map((v, d) => v + y[d] - origin[d])); }
+  return path;
+}
 // StateBasis: g(o) = sum_i w_i exp(-|o / scales - c_i|^2 / (2 width^2)); push right if g > 0
 // (state_basis.rs).
 function stateBasisValue(rep, theta, observation) {
@@ -112,6 +157,7 @@ function policyAction(theta, step, observation) {
     const g = stateBasisValue(rep, theta, observation);
     return [g > 0 ? rep.output.above : rep.output.below];
   }
+  if (rep.kind === 'pro_mp') return proMpPolicy(rep, theta, s.environment.action_names.length)(step * dt);
   return null;
 }
 app.policyAction = policyAction;
@@ -224,6 +270,13 @@ function parameterMeaning(i) {
     const action = readable(s.environment.action_names[d] || `action ${d}`);
     const unit = unitOf(s.environment.action_names[d] || '');
     return `${action}${unit ? ' [' + unit + ']' : ''} around t = ${centre.toFixed(2)} s (±${sigma.toFixed(2)} s)`;
+  }
+  if (rep.kind === 'pro_mp') {
+    const n = rep.bases_per_dimension;
+    const { centre, sigma } = timeBasisWindow(rep, i % n);
+    const name = s.parameters[i] ? s.parameters[i].name : `w${i}`;
+    const axis = stripUnit(name).split(' ')[0];
+    return `${axis} of the path around t = ${centre.toFixed(2)} s (±${sigma.toFixed(2)} s)` + (i % n === 0 ? ', relative to the start' : '');
   }
   if (rep.kind === 'state_basis') {
     const c = rep.centres[i] || [];
@@ -490,6 +543,7 @@ function drawPreview() {
   const reference = app.xBest || (app.status.best && app.status.best.x);
   if (rep.kind === 'time_basis') drawTimeBasisPreview(ctx, width, height, rep, theta, reference);
   else if (rep.kind === 'state_basis') drawStateBasisPreview(ctx, width, height, rep, theta);
+  else if (rep.kind === 'pro_mp' && rep.output === 'velocity' && s.scene_kind === 'panda') drawPathPreview(ctx, width, height, rep, theta, reference);
   else { ctx.fillText('No preview for the ' + rep.kind + ' representation.', 20, 20); }
   if (s.scene_kind === 'panda' && app.shown) drawScene(app.shown.rollout, app.player.k);
   return performance.now() - started;
@@ -553,6 +607,37 @@ function drawTimeBasisPreview(ctx, width, height, rep, theta, reference) {
     }
     app.plannedPath = path;
   }
+}
+
+// A Cartesian path (ProMP via positions): x and y of the commanded path over time, and the
+// path itself drawn in the scene (app.plannedPath).
+function drawPathPreview(ctx, width, height, rep, theta, reference) {
+  const env = app.session.environment;
+  const start = env.scene.start;
+  const samples = 200;
+  const path = proMpPath(rep, theta, start, samples);
+  const best = reference ? proMpPath(rep, reference, start, samples) : null;
+  app.plannedPath = path;
+  let ymin = Infinity, ymax = -Infinity;
+  for (const p of path.concat(best || [])) for (const v of p) { ymin = Math.min(ymin, v); ymax = Math.max(ymax, v); }
+  const pad = Math.max(0.02, (ymax - ymin) * 0.05); ymin -= pad; ymax += pad;
+  const box = { left: 56, top: 40, width: width - 70, height: height - 84 };
+  const { sx, sy } = axes(ctx, box, [0, rep.duration], [ymin, ymax], 'time [s]', 'position [m]');
+  const colours = ['#2f6fdb', '#e07b1a'];
+  ctx.save(); ctx.beginPath(); ctx.rect(box.left, box.top, box.width, box.height); ctx.clip();
+  for (let d = 0; d < 2; d++) {
+    const line = (points, dashed) => {
+      ctx.strokeStyle = colours[d]; ctx.lineWidth = dashed ? 1.5 : 2.5; ctx.globalAlpha = dashed ? 0.4 : 1; ctx.setLineDash(dashed ? [4, 3] : []);
+      ctx.beginPath(); points.forEach((p, k) => { const x = sx(k / samples * rep.duration), y = sy(p[d]); k ? ctx.lineTo(x, y) : ctx.moveTo(x, y); }); ctx.stroke();
+      ctx.setLineDash([]); ctx.globalAlpha = 1;
+    };
+    if (best) line(best, true);
+    line(path, false);
+  }
+  ctx.restore();
+  const items = ['x', 'y'].map((n, d) => ({ label: n, draw: (c, x, y) => { c.strokeStyle = colours[d]; c.lineWidth = 2; c.beginPath(); c.moveTo(x - 7, y); c.lineTo(x + 7, y); c.stroke(); } }));
+  items.push({ label: 'best (dashed)', draw: (c, x, y) => { c.strokeStyle = '#8a93a3'; c.setLineDash([4, 3]); c.beginPath(); c.moveTo(x - 7, y); c.lineTo(x + 7, y); c.stroke(); c.setLineDash([]); } });
+  legend(ctx, box.left, 10, items, width);
 }
 
 // Bounded least squares of one action component's weights onto a target curve: minimize

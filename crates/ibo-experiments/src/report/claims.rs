@@ -18,6 +18,15 @@ pub(crate) fn markdown_report(analysis: &Analysis, panels: &[(String, String)]) 
         exp.name(),
         paper_figure(exp.environment())
     );
+    if let Some(regime) = super::calibration(exp.environment()) {
+        let _ = writeln!(
+            md,
+            "The task was calibrated from EI-baseline runs alone, to this regime: {regime}. The \
+             calibration ([docs/results/calibration](../calibration/README.md)) was committed in \
+             {} before any IBO condition ran on the task.\n",
+            super::CALIBRATION_COMMIT
+        );
+    }
     let complete = analysis.results.iter().all(|(_, r)| r.len() == exp.runs);
     let _ = writeln!(
         md,
@@ -52,18 +61,12 @@ pub(crate) fn markdown_report(analysis: &Analysis, panels: &[(String, String)]) 
          the PEI proposal (near-uniform until the DM updates it), EI (PI with kappa {}, UCB with \
          lambda {} for those baselines), no gradient polishing, no local candidates, {} \
          quasi-random initial points. The strong baseline is the library's default optimizer \
-         (log-EI over quasi-random plus local candidates, 4 starts polished by L-BFGS). The \
-         simulated decision maker moves the {} parameters of x_best farthest from the task's \
-         reference solution x_ref {} of the way toward it (hand noise sd {} of the range) and \
-         prefers the {} closest ones.\n",
+         (log-EI over quasi-random plus local candidates, 4 starts polished by L-BFGS). {}\n",
         exp.candidates,
         exp.pi_kappa(),
         exp.ucb_lambda(),
         exp.initial_points,
-        exp.decision_maker.dims,
-        exp.decision_maker.step,
-        exp.decision_maker.noise_sd,
-        exp.decision_maker.dims
+        dm_description(exp)
     );
     let _ = writeln!(md, "## Figures\n");
     for (stem, caption) in panels {
@@ -159,7 +162,8 @@ impl Verdict {
 
 /// Which conditions end at a bound of the experiment: at least half of their runs within 0.1 %
 /// of the range of all final returns from the largest (the ceiling) or the smallest (the
-/// floor) final return of any run.
+/// floor) final return of any run. When every run ends at the same value, every condition is
+/// at both.
 struct Bounds {
     ceiling: Vec<Condition>,
     floor: Vec<Condition>,
@@ -177,7 +181,7 @@ impl Bounds {
         let tolerance = 0.001 * (top - bottom);
         let (mut ceiling, mut floor) = (Vec::new(), Vec::new());
         for (condition, runs) in &analysis.results {
-            if runs.is_empty() || top.partial_cmp(&bottom) != Some(std::cmp::Ordering::Greater) {
+            if runs.is_empty() {
                 continue;
             }
             let near =
@@ -413,10 +417,13 @@ fn claims(analysis: &Analysis, rows: &[TableRow]) -> String {
     if let Some(shaping) = analysis.interactive(Mode::Shaping, MetricName::Regular) {
         const FROM: usize = 55;
         let late = analysis.staircase(shaping, FROM);
+        let at_bound = bounds.problem(&[shaping]);
         let verdict = match late {
             _ if exp.episodes <= FROM => {
                 Verdict::Inconclusive(format!("the runs are {} episodes long", exp.episodes))
             }
+            // At a bound there is no gain left to come in any episode.
+            _ if at_bound.is_some() => Verdict::Inconclusive(at_bound.unwrap_or_default()),
             Some(l) if l.episode_share == 0.0 => {
                 Verdict::Inconclusive("no DM episode from episode 55 on".into())
             }
@@ -636,16 +643,7 @@ fn deviations(analysis: &Analysis) -> String {
          drawn from the proposal per ask, with no local search.",
         exp.candidates
     ));
-    line(format!(
-        "The decision maker is simulated, not a person. It knows the task's reference solution \
-         x_ref. It moves the {} parameters of x_best that are farthest from x_ref {} of the way \
-         toward it, with hand noise of sd {} of each range, and it prefers the {} closest \
-         ones. It never looks at a rollout.",
-        exp.decision_maker.dims,
-        exp.decision_maker.step,
-        exp.decision_maker.noise_sd,
-        exp.decision_maker.dims
-    ));
+    line(format!("The decision maker is simulated, not a person. {}", dm_description(exp)));
     line(
         "The paper's improvement metric gives no formula. Here the rate is the best-so-far \
          return's improvement over the last `window` completed episodes, relative to its value \
@@ -658,6 +656,28 @@ fn deviations(analysis: &Analysis) -> String {
     }
     md.push('\n');
     md
+}
+
+/// What the simulated decision maker of `exp` does, in a sentence or two.
+pub(crate) fn dm_description(exp: &crate::Experiment) -> String {
+    let dm = &exp.decision_maker;
+    match dm.kind {
+        crate::config::DmKind::Oracle => format!(
+            "The simulated decision maker is the oracle: it knows the task's reference solution \
+             x_ref, moves the {} parameters of x_best farthest from it {} of the way toward it \
+             (hand noise sd {} of the range) and prefers the {} closest ones. It never looks at \
+             a rollout.",
+            dm.dims, dm.step, dm.noise_sd, dm.dims
+        ),
+        crate::config::DmKind::Rollout => format!(
+            "The simulated decision maker looks at the rollout of x_best and edits what it sees \
+             (`ibo_experiments::rollout_dm`): it moves the {} parameters with the largest edits \
+             {} of the way (hand noise sd {} of the range), prefers the {} it would change \
+             least, and answers wrong (the edit reversed) with probability {}. It does not know \
+             a reference solution.",
+            dm.dims, dm.step, dm.noise_sd, dm.dims, dm.error_rate
+        ),
+    }
 }
 
 /// Whether a run of `a` beats a run of `b` in more than half of the pairs (ties count half):
@@ -747,5 +767,143 @@ fn list(items: impl Iterator<Item = String>) -> String {
         "none".into()
     } else {
         v.join(", ")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::report::analysis::RunCurve;
+    use ibo_interactive::{MetricConfig, Source};
+
+    /// 60 episodes, 25 runs: EI and the three modes under the regular metric.
+    const CONFIG: &str = r#"
+name = "claims"
+seed = 1
+episodes = 60
+runs = 25
+[task]
+environment = "cartpole-halton"
+representation = "state_basis"
+[optimizer]
+initial_points = 5
+candidates = 16
+[baselines]
+acquisitions = ["ei"]
+pi_kappa = 0.01
+ucb_lambda = 2.0
+strong = false
+[interaction]
+modes = ["preference", "shaping", "mixture"]
+metrics = ["regular"]
+regular = { every = 10 }
+[decision_maker]
+dims = 2
+step = 0.5
+noise_sd = 0.02
+"#;
+
+    /// A run whose best return rises linearly from 10 to `last`; DM episodes every 10, and
+    /// with `staircase` all of the gain from episode 55 on comes at the DM episode 59.
+    fn run(last: f64, staircase: bool) -> RunCurve {
+        let n = 60;
+        let mut sources = vec![Source::Bo; n];
+        for (e, s) in sources.iter_mut().enumerate() {
+            if e < 5 {
+                *s = Source::Init;
+            } else if e % 10 == 9 {
+                *s = Source::Dm;
+            }
+        }
+        let best = (0..n)
+            .map(|e| {
+                if staircase && e >= 55 {
+                    if e >= 59 {
+                        last
+                    } else {
+                        10.0 + (last - 10.0) * 54.0 / 59.0
+                    }
+                } else {
+                    10.0 + (last - 10.0) * e as f64 / 59.0
+                }
+            })
+            .collect();
+        RunCurve { best, sources }
+    }
+
+    /// 25 runs with final returns `centre + spread * k`, k = -2..2, five times each.
+    fn runs(centre: f64, spread: f64, staircase: bool) -> Vec<RunCurve> {
+        (0..25).map(|i| run(centre + spread * ((i % 5) as f64 - 2.0), staircase)).collect()
+    }
+
+    fn analysis(ei: Vec<RunCurve>, modes: [Vec<RunCurve>; 3]) -> Analysis {
+        let experiment = crate::Experiment::from_toml(CONFIG, "claims.toml").unwrap();
+        let mut results = vec![(Condition::Baseline(Baseline::Ei), ei)];
+        for (mode, curves) in
+            [Mode::Preference, Mode::Shaping, Mode::Mixture].into_iter().zip(modes)
+        {
+            let condition = Condition::Interactive {
+                mode,
+                metric: MetricName::Regular,
+                settings: MetricConfig::Regular { every: 10 },
+            };
+            results.push((condition, curves));
+        }
+        Analysis { experiment, results, wall_seconds: None, jobs: None }
+    }
+
+    fn verdicts(analysis: &Analysis) -> Vec<String> {
+        claims(analysis, &table(analysis))
+            .lines()
+            .filter(|l| l.chars().next().is_some_and(|c| c.is_ascii_digit()))
+            .map(|l| {
+                let start = l.find("**").expect("a verdict");
+                let end = l[start + 2..].find("**").expect("closed") + start + 2;
+                l[start + 2..end].to_string()
+            })
+            .collect()
+    }
+
+    /// IBO far above EI: "every IBO condition above EI" holds; the baseline falls behind from
+    /// 35 on; a staircase from 55 holds; preference is lowest in mean but not in sd.
+    #[test]
+    fn clear_gains_hold() {
+        let a = analysis(
+            runs(100.0, 10.0, false),
+            [runs(200.0, 1.0, false), runs(250.0, 10.0, true), runs(300.0, 10.0, false)],
+        );
+        let v = verdicts(&a);
+        assert_eq!(v[0], "Holds.", "{v:?}");
+        assert_eq!(v[1], "Holds.", "{v:?}");
+        assert_eq!(v[2], "Holds.", "the staircase: {v:?}");
+        assert_eq!(v[3], "Holds.", "preference lowest mean and sd: {v:?}");
+    }
+
+    /// Everything at the same ceiling: the comparisons with EI are inconclusive, not "not
+    /// reproduced".
+    #[test]
+    fn a_shared_ceiling_is_inconclusive() {
+        let a = analysis(
+            runs(500.0, 0.0, false),
+            [runs(500.0, 0.0, false), runs(500.0, 0.0, false), runs(500.0, 0.0, false)],
+        );
+        let v = verdicts(&a);
+        assert!(v[0].starts_with("Inconclusive"), "{v:?}");
+        assert!(v[1].starts_with("Inconclusive"), "{v:?}");
+    }
+
+    /// IBO conditions that match EI within the margin are alike: the claim does not hold.
+    #[test]
+    fn equivalence_is_tested_not_assumed() {
+        let a = analysis(
+            runs(100.0, 10.0, false),
+            [runs(100.0, 1.0, false), runs(100.5, 1.0, false), runs(99.5, 1.0, false)],
+        );
+        let text = claims(&a, &table(&a));
+        let first = text.lines().find(|l| l.starts_with("1.")).unwrap();
+        assert!(
+            first.contains("**Does not hold.**") && first.contains("Alike: preference"),
+            "{first}"
+        );
     }
 }

@@ -48,6 +48,22 @@ fn paper_figure(environment: &str) -> &'static str {
     }
 }
 
+/// The regime a task was calibrated to from baseline runs only, and the commit that fixed the
+/// calibration before any IBO run on the task (issue 12); `None` for the original tasks.
+fn calibration(environment: &str) -> Option<&'static str> {
+    match environment {
+        "cartpole-halton" => Some(
+            "EI's mean current best at episode 150 at most 70 % of the best known return (500)",
+        ),
+        "reacher-near" => Some("EI reaches the target in most runs within 50 episodes"),
+        "panda-cartesian" => Some("EI reaches the goal in some runs but not all"),
+        _ => None,
+    }
+}
+
+/// The commit of the calibration in [`calibration`].
+const CALIBRATION_COMMIT: &str = "bbc39d5";
+
 fn fmt(v: f64) -> String {
     if !v.is_finite() {
         return "-".into();
@@ -135,8 +151,19 @@ pub fn write_report(dir: &Path, out: &Path) -> Result<ReportFiles> {
         }
         let title = format!("({}) {} - {env}", letters[index], capitalize(mode.name()));
         let subtitle = format!(
-            "{runs_text}; simulated DM (dims {}, step {}, noise sd {}); mean current best return with 95 % CI",
-            exp.decision_maker.dims, exp.decision_maker.step, exp.decision_maker.noise_sd
+            "{runs_text}; simulated {} DM (dims {}, step {}, noise sd {}{}); mean current best return with 95 % CI",
+            match exp.decision_maker.kind {
+                crate::config::DmKind::Oracle => "oracle",
+                crate::config::DmKind::Rollout => "rollout",
+            },
+            exp.decision_maker.dims,
+            exp.decision_maker.step,
+            exp.decision_maker.noise_sd,
+            if exp.decision_maker.error_rate > 0.0 {
+                format!(", wrong {}", exp.decision_maker.error_rate)
+            } else {
+                String::new()
+            }
         );
         let svg = plot::curve_panel(&title, &subtitle, &series, &marks, y_label);
         write_panel(
