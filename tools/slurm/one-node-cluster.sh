@@ -15,8 +15,21 @@ cpus=${3:-4}
 node=$(hostname -s)
 
 stop() {
+    local pids=() pid
     for pidfile in "$dir/slurmd.pid" "$dir/slurmctld.pid" "$dir/munge/munged.pid"; do
-        [ -f "$pidfile" ] && kill "$(cat "$pidfile")" 2>/dev/null || true
+        if [ -f "$pidfile" ]; then
+            pid=$(cat "$pidfile")
+            if kill "$pid" 2>/dev/null; then pids+=("$pid"); fi
+        fi
+    done
+    # The daemons write their state while they shut down: wait for them to exit (10 s each at
+    # most, then SIGKILL), so that the caller can remove DIR.
+    for pid in "${pids[@]}"; do
+        for _ in $(seq 100); do
+            kill -0 "$pid" 2>/dev/null || break
+            sleep 0.1
+        done
+        kill -9 "$pid" 2>/dev/null || true
     done
 }
 

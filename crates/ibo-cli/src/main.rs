@@ -40,6 +40,12 @@ enum Command {
     Report(experiment::ReportArgs),
     /// Sweep the simulated decision maker's quality: one IBO condition's gain over EI per DM
     /// setting, drawn as one figure.
+    ///
+    /// The file is an experiment config with the EI baseline, one mode and one metric, plus a
+    /// [sweep] table of lists for the DM knobs `step`, `noise_sd`, `error_rate` (rollout DM) and
+    /// `dims`. Each knob varies alone around the [decision_maker] values. Settings already
+    /// finished in --out are reused and interrupted ones resumed; after changing anything else in
+    /// the file, pass another --out. Example: configs/sweep/reacher-near.toml.
     Sweep(experiment::SweepArgs),
     /// Open the web GUI: run a session with you, in the browser, as the decision maker.
     Serve(Box<serve::ServeArgs>),

@@ -553,7 +553,9 @@ impl Experiment {
             return Err(bad(
                 "decision_maker.step",
                 dm.step.to_string(),
-                "must lie in (0, 1]: the fraction of the way from x_best to x_ref".into(),
+                "must lie in (0, 1]: the fraction of the way from x_best to x_ref (oracle) or of \
+                 the edit read off the rollout (rollout DM)"
+                    .into(),
             ));
         }
         if !(dm.noise_sd.is_finite() && dm.noise_sd >= 0.0) {

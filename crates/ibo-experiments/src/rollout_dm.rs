@@ -4,14 +4,15 @@
 //!
 //! Each query is answered in four steps.
 //!
-//! 1. **Roll out `x_best`** on the task, with the evaluation seed of the query's episode.
+//! 1. **Roll out `x_best`** once more, from a start state seeded by the DM's own random stream,
+//!    as a person would watch it run again (the same rollout on the deterministic tasks).
 //! 2. **Find what went wrong** and derive an edit Δ of the parameters (user units):
-//!    - CartPole (state basis): the pole fell (or the cart left the track). The DM looks at the
-//!      last 10 states before the end where the policy pushed the wrong way. The right push
-//!      goes under where the pole leans a quarter second ahead, or back toward the centre near
-//!      the end of the track. The DM changes the weights as little as it can so that the
-//!      weighted sum in those states flips to the right sign with the same size: a least-norm
-//!      fit, ridge-regularized by `CARTPOLE_RIDGE`.
+//!    - CartPole (state basis): the pole fell (or the cart left the track). Among the last 10
+//!      states before the end, the DM looks at those where the policy pushed the wrong way.
+//!      The right push goes under where the pole leans a quarter second ahead, or back toward
+//!      the centre near the end of the track. The DM changes the weights as little as it can
+//!      so that the weighted sum in those states flips to the right sign with the same size:
+//!      a least-norm fit, ridge-regularized by `CARTPOLE_RIDGE`.
 //!    - Reacher (time basis over torques): the fingertip missed the target. At the closest
 //!      approach the DM compares the arm's joint angles with those that put the fingertip on the
 //!      target, by the two-link inverse kinematics with the same elbow sign. Each motor's
@@ -20,10 +21,11 @@
 //!      but the target is missed by a little", corrected by eye.
 //!    - Panda with a Cartesian path (ProMP via positions): where the path entered the zone or
 //!      left the workspace, the DM moves a part of the path out by `PANDA_MARGIN` past the
-//!      edge. For the zone that part runs from the crash on, over the via positions up to the
-//!      last one, which holds the end. For the workspace it is the via positions within one
-//!      spacing of the exit. When the episode timed out, it moves the via positions active at the end so
-//!      that the end lands on the goal.
+//!      edge. Out of the zone means along x, through the nearer of its two sides that a path
+//!      can pass. For the zone, the part runs from the crash on, over the via positions up to
+//!      the last one, which holds the end. For the workspace, it is the via positions within
+//!      one spacing of the exit. When the episode timed out, the DM moves the via positions
+//!      active at the end so that the end lands on the goal.
 //!
 //!    When the rollout shows nothing to fix (the pole stayed up, the target or goal was
 //!    reached), the DM skips.
@@ -111,7 +113,9 @@ impl RolloutDecisionMaker {
     pub fn query(&mut self, query: &Query) -> Feedback {
         let space = query.space();
         let x_best = query.x_best();
-        let Ok(rollout) = self.task.evaluate(x_best, query.episode() as u64) else {
+        // A person watches x_best run once more, from a start state of the DM's own stream.
+        let watch = self.rng.next_u64();
+        let Ok(rollout) = self.task.evaluate(x_best, watch) else {
             return Feedback::Skip;
         };
         let edit = self.edit(&rollout.trace, x_best);
@@ -120,7 +124,9 @@ impl RolloutDecisionMaker {
         if size.iter().all(|s| *s < 1e-12) {
             return Feedback::Skip;
         }
-        let wrong = self.settings.error_rate > 0.0 && self.rng.uniform() < self.settings.error_rate;
+        // One draw per answer whatever the rate, so that settings that differ only in the
+        // rate see the same hand noise.
+        let wrong = self.rng.uniform() < self.settings.error_rate;
         let sign = if wrong { -1.0 } else { 1.0 };
         let largest = order(&size, true);
         let moved: Vec<usize> =

@@ -148,14 +148,21 @@ impl Sweep {
             let values: Option<Vec<f64>> = list.as_array().map(|a| {
                 a.iter().filter_map(|v| v.as_float().or(v.as_integer().map(|i| i as f64))).collect()
             });
-            match values {
-                Some(v) if !v.is_empty() && v.len() == list.as_array().map_or(0, Vec::len) => {
-                    knobs.push((knob, v))
-                }
+            let values = match values {
+                Some(v) if !v.is_empty() && v.len() == list.as_array().map_or(0, Vec::len) => v,
                 _ => {
                     return Err(bad(&key, list.to_string(), "must be a non-empty list of numbers"))
                 }
+            };
+            if knob == Knob::Dims && values.iter().any(|v| v.fract() != 0.0) {
+                return Err(bad(&key, list.to_string(), "must list whole numbers of parameters"));
             }
+            if let Some(twice) =
+                values.iter().enumerate().find(|(i, v)| values[..*i].contains(v)).map(|(_, v)| v)
+            {
+                return Err(bad(&key, twice.to_string(), "is listed twice; list each value once"));
+            }
+            knobs.push((knob, values));
         }
         if knobs.is_empty() {
             return Err(bad("sweep", "{}".into(), "list at least one knob"));
@@ -176,7 +183,18 @@ impl Sweep {
         // Every setting must be a valid config.
         for (knob, values) in &sweep.knobs {
             for value in values {
-                Experiment::from_raw(sweep.raw(*knob, *value), &sweep.file)?;
+                Experiment::from_raw(sweep.raw(*knob, *value), &sweep.file).map_err(
+                    |e| match e {
+                        // The value came from the [sweep] list: name it there.
+                        Error::ConfigValue { file, key, value, allowed } => Error::ConfigValue {
+                            file,
+                            key: format!("sweep.{} (as {key})", knob.key()),
+                            value,
+                            allowed,
+                        },
+                        other => other,
+                    },
+                )?;
             }
         }
         Ok(sweep)

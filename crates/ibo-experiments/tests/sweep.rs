@@ -102,7 +102,10 @@ fn bad_sweep_files_are_refused() {
             TINY.replace("modes = [\"mixture\"]", "modes = [\"mixture\", \"shaping\"]"),
             "one IBO condition",
         ),
-        (TINY.replace("error_rate = [0.0, 0.1, 0.5]", "error_rate = [2.0]"), "error_rate"),
+        (TINY.replace("error_rate = [0.0, 0.1, 0.5]", "error_rate = [2.0]"), "sweep.error_rate"),
+        (TINY.replace("step = [0.25, 0.5]", "dims = [1.5]"), "whole numbers"),
+        (TINY.replace("step = [0.25, 0.5]", "step = [0.25, 0.25]"), "listed twice"),
+        (TINY.replace("step = [0.25, 0.5]", "dims = [20]"), "sweep.dims"),
     ];
     for (i, (text, needle)) in cases.iter().enumerate() {
         let file = dir.join(format!("bad{i}.toml"));

@@ -160,13 +160,15 @@ impl Verdict {
     }
 }
 
-/// Which conditions end at a bound of the experiment: at least half of their runs within 0.1 %
-/// of the range of all final returns from the largest (the ceiling) or the smallest (the
-/// floor) final return of any run. When every run ends at the same value, every condition is
-/// at both.
+/// Which conditions end on a bound or a plateau: half of their runs or more end within 0.1 %
+/// of the range of all final returns from one value. That value is the ceiling when it is the
+/// largest final return of any run, the floor when it is the smallest, and a plateau
+/// otherwise (the shipped `panda`'s flat -100 of timeouts). When every run ends at the same
+/// value, every condition is at the ceiling.
 struct Bounds {
     ceiling: Vec<Condition>,
     floor: Vec<Condition>,
+    plateau: Vec<(Condition, f64)>,
 }
 
 impl Bounds {
@@ -179,41 +181,71 @@ impl Bounds {
         let top = all.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
         let bottom = all.iter().cloned().fold(f64::INFINITY, f64::min);
         let tolerance = 0.001 * (top - bottom);
-        let (mut ceiling, mut floor) = (Vec::new(), Vec::new());
+        let (mut ceiling, mut floor, mut plateau) = (Vec::new(), Vec::new(), Vec::new());
         for (condition, runs) in &analysis.results {
             if runs.is_empty() {
                 continue;
             }
-            let near =
-                |v: f64| runs.iter().filter(move |r| (r.final_best() - v).abs() <= tolerance);
-            if 2 * near(top).count() >= runs.len() {
-                ceiling.push(condition.clone());
+            let finals: Vec<f64> = runs.iter().map(|r| r.final_best()).collect();
+            let near = |v: f64| finals.iter().filter(|f| (*f - v).abs() <= tolerance).count();
+            // The value most runs end near (the first one, on ties).
+            let (value, count) = finals
+                .iter()
+                .map(|v| (*v, near(*v)))
+                .fold((f64::NAN, 0), |best, c| if c.1 > best.1 { c } else { best });
+            if 2 * count < finals.len() {
+                continue;
             }
-            if 2 * near(bottom).count() >= runs.len() {
+            if 2 * near(top) >= finals.len() {
+                ceiling.push(condition.clone());
+            } else if 2 * near(bottom) >= finals.len() {
                 floor.push(condition.clone());
+            } else {
+                plateau.push((condition.clone(), value));
             }
         }
-        Self { ceiling, floor }
+        Self { ceiling, floor, plateau }
     }
 
-    /// Why a claim about `conditions` cannot be judged, if one of them is at a bound.
+    /// Whether `condition` is at a bound or a plateau.
+    fn holds(&self, condition: &Condition) -> bool {
+        self.ceiling.contains(condition)
+            || self.floor.contains(condition)
+            || self.plateau.iter().any(|(c, _)| c == condition)
+    }
+
+    /// Why a claim about `conditions` cannot be judged, if one of them is at a bound or a
+    /// plateau.
     fn problem(&self, conditions: &[&Condition]) -> Option<String> {
         let at = |list: &[Condition]| -> Vec<String> {
             conditions.iter().filter(|c| list.contains(c)).map(|c| c.label()).collect()
         };
         let (ceiling, floor) = (at(&self.ceiling), at(&self.floor));
-        match (ceiling.is_empty(), floor.is_empty()) {
-            (true, true) => None,
-            (false, _) => Some(format!(
+        let plateau: Vec<String> = self
+            .plateau
+            .iter()
+            .filter(|(c, _)| conditions.contains(&c))
+            .map(|(c, v)| format!("{} ({})", c.label(), fmt(*v)))
+            .collect();
+        if !ceiling.is_empty() {
+            Some(format!(
                 "at the ceiling (half the runs or more end at the best final return of the \
                  experiment): {}",
                 ceiling.join(", ")
-            )),
-            (true, false) => Some(format!(
+            ))
+        } else if !floor.is_empty() {
+            Some(format!(
                 "at the floor (half the runs or more end at the worst final return of the \
                  experiment): {}",
                 floor.join(", ")
-            )),
+            ))
+        } else if !plateau.is_empty() {
+            Some(format!(
+                "on a plateau (half the runs or more end at the same return): {}",
+                plateau.join(", ")
+            ))
+        } else {
+            None
         }
     }
 }
@@ -229,21 +261,32 @@ fn claims(analysis: &Analysis, rows: &[TableRow]) -> String {
         return md;
     };
     let ei_finals = analysis.finals(&ei.condition);
-    let margin = 0.5 * ei.summary.sd;
+    let margin = ei.summary.sd;
     let _ = writeln!(
         md,
-        "Each claim is judged by a rule fixed before the runs: it **holds**, **does not hold**, \
-         or is **inconclusive**. A claim is inconclusive when a bound decides it: when EI, \
-         the reference of a comparison, sits at the ceiling or the floor, when conditions called \
-         alike share a bound, or when spreads are compared with a condition at a bound (at a \
-         bound: half its runs or more within 0.1 % of the range from the best or the worst final \
-         return of the experiment). It is also inconclusive when the test can say neither. \
-         \"Higher\" and \"lower\" are the Mann-Whitney U test at p < {ALPHA}, uncorrected for \
-         multiple comparisons. \"Alike\" is an equivalence test: two one-sided Welch t-tests \
-         (TOST) at p < {ALPHA} with the margin delta = half the sd of EI's final returns \
-         (delta = {}, a medium effect in Cohen's terms). The simulated decision maker has the \
-         defaults of `ibo-interactive` and was not tuned to produce these outcomes.\n",
-        fmt(margin)
+        "Each claim is judged by a rule: it **holds**, **does not hold**, or is \
+         **inconclusive**. It is inconclusive when a bound or a plateau decides it, and when \
+         the tests can say neither way. A condition is at a bound or on a plateau when half its \
+         runs or more end within 0.1 % of the range of all final returns from one value: the \
+         ceiling, the floor, or a plateau between them. \"Higher\" and \"lower\" are the \
+         Mann-Whitney U test at p < {ALPHA}, uncorrected for multiple comparisons, in the \
+         direction of its statistic: a condition is higher when a run of it beats a run of the \
+         other in more than half of the pairs. \"Alike\" is an equivalence test on the means: \
+         two one-sided Welch t-tests (TOST) at p < {ALPHA}. Its margin delta is the sd of EI's \
+         final returns (delta = {}), so a difference smaller than the baseline's run-to-run \
+         spread counts as alike. With 25 runs per condition, two equal conditions are found \
+         alike about nine times in ten (the difference must stay below about 0.53 sd). {}\n",
+        fmt(margin),
+        match exp.decision_maker.kind {
+            crate::config::DmKind::Oracle => {
+                "The simulated decision maker has the defaults of `ibo-interactive` and was \
+                 not tuned to produce these outcomes."
+            }
+            crate::config::DmKind::Rollout => {
+                "The rollout decision maker's rules were set by its unit checks on random \
+                 points, not on these outcomes."
+            }
+        }
     );
     let bounds = Bounds::of(analysis);
     let alike =
@@ -281,14 +324,17 @@ fn claims(analysis: &Analysis, rows: &[TableRow]) -> String {
                 open.push(label);
             }
         }
-        // A condition at a bound can still be higher than EI (the test handles ties); only EI
-        // at a bound leaves nothing to be higher or lower than.
-        let verdict = if let Some(problem) = bounds.problem(&[&ei.condition]) {
-            Verdict::Inconclusive(problem)
-        } else if !lower.is_empty() || !same.is_empty() {
+        // A condition that is lower refutes the claim, and one higher than EI at the floor
+        // is still higher (the test handles ties). EI at a bound or on a plateau leaves the
+        // remaining verdicts to the bound: "alike" and "neither" are then inconclusive.
+        let verdict = if !lower.is_empty() {
             Verdict::DoesNotHold
-        } else if open.is_empty() {
+        } else if open.is_empty() && same.is_empty() {
             Verdict::Holds
+        } else if let Some(problem) = bounds.problem(&[&ei.condition]) {
+            Verdict::Inconclusive(problem)
+        } else if !same.is_empty() {
+            Verdict::DoesNotHold
         } else {
             Verdict::Inconclusive(format!(
                 "{} of {} conditions are neither higher than EI nor alike",
@@ -322,23 +368,19 @@ fn claims(analysis: &Analysis, rows: &[TableRow]) -> String {
     let environment = exp.environment();
     if environment.starts_with("cartpole") {
         let from = 35;
-        let checkpoints: Vec<usize> =
+        let mut checkpoints: Vec<usize> =
             analysis.checkpoints().into_iter().filter(|&c| c >= from).collect();
-        let verdict = if exp.episodes <= from {
-            Verdict::Inconclusive(format!("the runs are {} episodes long", exp.episodes))
-        } else {
-            let behind_everywhere = checkpoints.iter().all(|&c| {
-                let ei_then = analysis.mean_at(&ei.condition, c).unwrap_or(f64::NAN);
-                ibo.iter().all(|r| analysis.mean_at(&r.condition, c).is_some_and(|v| v > ei_then))
-            });
-            if let Some(problem) = bounds.problem(&[&ei.condition]) {
-                Verdict::Inconclusive(problem)
-            } else if behind_everywhere {
-                Verdict::Holds
-            } else {
-                Verdict::DoesNotHold
-            }
-        };
+        if exp.episodes > from && !checkpoints.contains(&from) {
+            checkpoints.insert(0, from);
+        }
+        // EI's mean at the best final return of the experiment: no IBO mean can be above it.
+        let top = analysis
+            .results
+            .iter()
+            .flat_map(|(_, runs)| runs.iter().map(|r| r.final_best()))
+            .fold(f64::NEG_INFINITY, f64::max);
+        let mut behind_open = 0;
+        let mut behind_at_ceiling = 0;
         let at: Vec<String> = checkpoints
             .iter()
             .map(|&c| {
@@ -347,15 +389,33 @@ fn claims(analysis: &Analysis, rows: &[TableRow]) -> String {
                     .iter()
                     .filter(|r| analysis.mean_at(&r.condition, c).is_some_and(|v| v > ei_then))
                     .count();
+                if ahead < ibo.len() {
+                    if ei_then >= top - 1e-9 * top.abs().max(1.0) {
+                        behind_at_ceiling += 1;
+                    } else {
+                        behind_open += 1;
+                    }
+                }
                 format!("episode {c}: {ahead} of {} ahead of EI's {}", ibo.len(), fmt(ei_then))
             })
             .collect();
+        let verdict = if exp.episodes <= from {
+            Verdict::Inconclusive(format!("the runs are {} episodes long", exp.episodes))
+        } else if behind_open > 0 {
+            Verdict::DoesNotHold
+        } else if behind_at_ceiling > 0 {
+            Verdict::Inconclusive(
+                "EI's mean is at the ceiling where a condition is not ahead".into(),
+            )
+        } else {
+            Verdict::Holds
+        };
         item(
             &mut md,
             format!(
                 "*The baseline cannot keep up with any IBO condition beyond 35 episodes* (paper, \
-                 Fig. 2). Rule: at every checkpoint from episode {from} on, every IBO condition's \
-                 mean current best is above EI's (means, no test). {}{}",
+                 Fig. 2). Rule: at episode {from} and every checkpoint after it, every IBO \
+                 condition's mean current best is above EI's (means, no test). {}{}",
                 verdict.show(),
                 if at.is_empty() { String::new() } else { format!(" {}.", at.join(", ")) }
             ),
@@ -383,11 +443,10 @@ fn claims(analysis: &Analysis, rows: &[TableRow]) -> String {
         }
         // Two mixtures at the same bound would look alike because of the bound.
         let compared: Vec<&Condition> = mixtures.iter().map(|r| &r.condition).collect();
-        let at_ceiling = compared.iter().filter(|c| bounds.ceiling.contains(c)).count();
-        let at_floor = compared.iter().filter(|c| bounds.floor.contains(c)).count();
+        let at_bound = compared.iter().filter(|c| bounds.holds(c)).count();
         let verdict = if different > 0 {
             Verdict::DoesNotHold
-        } else if at_ceiling >= 2 || at_floor >= 2 {
+        } else if at_bound >= 2 {
             Verdict::Inconclusive(bounds.problem(&compared).unwrap_or_default())
         } else if equivalent == pairs {
             Verdict::Holds
@@ -402,7 +461,8 @@ fn claims(analysis: &Analysis, rows: &[TableRow]) -> String {
             format!(
                 "*The mixture conditions end alike, whatever the metric* (paper: \"the mixture \
                  experiments perform almost identically in both the mean and the variance, \
-                 independent of the IM\", Fig. 2d). Rule: every pair is alike (TOST). {} Means \
+                 independent of the IM\", Fig. 2d). Rule: every pair is alike (TOST on the means; \
+                 the variances are shown, not tested). {} Means \
                  {}; sds {}; {different} of {pairs} pairs differ, {equivalent} are alike; \
                  smallest pairwise Mann-Whitney p = {}.",
                 verdict.show(),
@@ -417,13 +477,12 @@ fn claims(analysis: &Analysis, rows: &[TableRow]) -> String {
     if let Some(shaping) = analysis.interactive(Mode::Shaping, MetricName::Regular) {
         const FROM: usize = 55;
         let late = analysis.staircase(shaping, FROM);
-        let at_bound = bounds.problem(&[shaping]);
+        // A ceiling removes later gains in every episode alike, so the share of the gain that
+        // comes in DM episodes is still judged; no gain at all is inconclusive.
         let verdict = match late {
             _ if exp.episodes <= FROM => {
                 Verdict::Inconclusive(format!("the runs are {} episodes long", exp.episodes))
             }
-            // At a bound there is no gain left to come in any episode.
-            _ if at_bound.is_some() => Verdict::Inconclusive(at_bound.unwrap_or_default()),
             Some(l) if l.episode_share == 0.0 => {
                 Verdict::Inconclusive("no DM episode from episode 55 on".into())
             }
@@ -474,28 +533,44 @@ fn claims(analysis: &Analysis, rows: &[TableRow]) -> String {
     if let (Some(p), Some(s), Some(m)) =
         (by_mode(Mode::Preference), by_mode(Mode::Shaping), by_mode(Mode::Mixture))
     {
-        let lowest_mean = p.0 <= s.0 && p.0 <= m.0;
         let lowest_sd = p.1 <= s.1 && p.1 <= m.1;
+        let pooled = |conditions: &[&Condition]| -> Vec<f64> {
+            conditions.iter().flat_map(|c| analysis.finals(c)).collect()
+        };
+        let (fp, fs, fm) = (pooled(&p.2), pooled(&s.2), pooled(&m.2));
+        let lower = |other: &[f64]| mwu(&fp, other) < ALPHA && !tends_higher(&fp, other);
+        let higher = |other: &[f64]| mwu(&fp, other) < ALPHA && tends_higher(&fp, other);
         let all: Vec<&Condition> = p.2.iter().chain(&s.2).chain(&m.2).cloned().collect();
-        let verdict = match bounds.problem(&all) {
-            Some(problem) => Verdict::Inconclusive(problem),
-            None if lowest_mean && lowest_sd => Verdict::Holds,
-            None => Verdict::DoesNotHold,
+        let verdict = if higher(&fs) || higher(&fm) || !lowest_sd {
+            Verdict::DoesNotHold
+        } else if let Some(problem) = bounds.problem(&all) {
+            Verdict::Inconclusive(problem)
+        } else if lower(&fs) && lower(&fm) {
+            Verdict::Holds
+        } else {
+            Verdict::Inconclusive(
+                "preference's final returns are not lower than both other modes' (Mann-Whitney)"
+                    .into(),
+            )
         };
         item(
             &mut md,
             format!(
                 "*Preference improves the mean least but reduces the variance most* (Fig. 2a). \
-                 Rule: averaged over the metrics, preference has the lowest mean and the lowest \
-                 sd of the three modes (point estimates, no test). {} Mean / sd: preference {} \
-                 / {}, shaping {} / {}, mixture {} / {}.",
+                 Rule: the final returns of preference (its metrics pooled) are lower than \
+                 shaping's and mixture's (Mann-Whitney), and its sd, averaged over the metrics, \
+                 is the lowest of the three modes (a point estimate). {} Mean / sd: preference \
+                 {} / {}, shaping {} / {}, mixture {} / {}; Mann-Whitney p of preference against \
+                 shaping {}, against mixture {}.",
                 verdict.show(),
                 fmt(p.0),
                 fmt(p.1),
                 fmt(s.0),
                 fmt(s.1),
                 fmt(m.0),
-                fmt(m.1)
+                fmt(m.1),
+                fmt_p(mwu(&fp, &fs)),
+                fmt_p(mwu(&fp, &fm))
             ),
         );
     }
@@ -529,9 +604,9 @@ fn claims(analysis: &Analysis, rows: &[TableRow]) -> String {
                 .filter(|r| r.summary.mean > ei.summary.mean && r.summary.sd < ei.summary.sd)
                 .collect();
             let (verdict, detail) = above_ei(&ibo);
+            // Both parts must hold; a failed point check refutes the claim whatever the test.
             let verdict = match verdict {
-                Verdict::Holds if improved.len() == ibo.len() => Verdict::Holds,
-                Verdict::Holds => Verdict::DoesNotHold,
+                _ if improved.len() < ibo.len() => Verdict::DoesNotHold,
                 other => other,
             };
             item(
@@ -879,8 +954,8 @@ noise_sd = 0.02
         assert_eq!(v[3], "Holds.", "preference lowest mean and sd: {v:?}");
     }
 
-    /// Everything at the same ceiling: the comparisons with EI are inconclusive, not "not
-    /// reproduced".
+    /// Everything at the same ceiling: the comparisons of final returns are inconclusive, not
+    /// "not reproduced".
     #[test]
     fn a_shared_ceiling_is_inconclusive() {
         let a = analysis(
@@ -888,8 +963,11 @@ noise_sd = 0.02
             [runs(500.0, 0.0, false), runs(500.0, 0.0, false), runs(500.0, 0.0, false)],
         );
         let v = verdicts(&a);
+        // Above EI, and preference's spread: decided by the ceiling. The curves on the way
+        // there are equal, so "ahead of EI from episode 35" does not hold.
         assert!(v[0].starts_with("Inconclusive"), "{v:?}");
-        assert!(v[1].starts_with("Inconclusive"), "{v:?}");
+        assert_eq!(v[1], "Does not hold.", "{v:?}");
+        assert!(v[3].starts_with("Inconclusive"), "{v:?}");
     }
 
     /// IBO conditions that match EI within the margin are alike: the claim does not hold.
@@ -905,5 +983,37 @@ noise_sd = 0.02
             first.contains("**Does not hold.**") && first.contains("Alike: preference"),
             "{first}"
         );
+    }
+
+    /// A condition below EI refutes "every IBO condition above EI" even when EI sits at the
+    /// ceiling; one that only ties it there leaves the claim inconclusive.
+    #[test]
+    fn lower_refutes_at_the_ceiling() {
+        let lower = analysis(
+            runs(500.0, 0.0, false),
+            [runs(400.0, 10.0, false), runs(500.0, 0.0, false), runs(500.0, 0.0, false)],
+        );
+        assert_eq!(verdicts(&lower)[0], "Does not hold.");
+        let tie = analysis(
+            runs(500.0, 0.0, false),
+            [runs(500.0, 0.0, false), runs(500.0, 0.0, false), runs(500.0, 0.0, false)],
+        );
+        assert!(verdicts(&tie)[0].starts_with("Inconclusive"));
+    }
+
+    /// Half the runs on one value between the best and the worst is a plateau (the shipped
+    /// Panda's flat -100): conditions on it are not told apart.
+    #[test]
+    fn a_plateau_is_inconclusive() {
+        let flat = |crash: f64| -> Vec<RunCurve> {
+            (0..25).map(|i| run(if i % 3 == 0 { crash } else { -100.0 }, false)).collect()
+        };
+        let mut best = flat(-120.0);
+        best[0] = run(-50.0, false);
+        let a = analysis(flat(-130.0), [flat(-125.0), best, flat(-120.0)]);
+        let v = verdicts(&a);
+        assert!(v[0].starts_with("Inconclusive"), "{v:?}");
+        let text = claims(&a, &table(&a));
+        assert!(text.contains("on a plateau"), "{text}");
     }
 }
