@@ -38,9 +38,10 @@
 //! 4. **Prefer** the `dims` parameters it would change least, which look right. In mixture mode
 //!    these are chosen among those it did not move.
 
-use ibo_core::{Rng, Space};
+use ibo_core::Rng;
 use ibo_envs::representation::PhaseBasis;
 use ibo_envs::{RepresentationConfig, Task, Trace};
+use ibo_interactive::decision_maker::ranked;
 use ibo_interactive::{DecisionMaker, Query, Reply};
 use ibo_interactive::{Feedback, FeedbackKind};
 
@@ -128,7 +129,7 @@ impl RolloutDecisionMaker {
         // rate see the same hand noise.
         let wrong = self.rng.uniform() < self.settings.error_rate;
         let sign = if wrong { -1.0 } else { 1.0 };
-        let largest = order(&size, true);
+        let largest = ranked(&size, true);
         let moved: Vec<usize> =
             largest.iter().copied().filter(|&i| size[i] > 1e-12).take(self.settings.dims).collect();
         let shaped = |rng: &mut Rng| {
@@ -146,7 +147,7 @@ impl RolloutDecisionMaker {
         };
         // Looks right: the smallest edits; a wrong answer prefers the largest.
         let prefer = |exclude: &[usize]| {
-            let ranked = if wrong { largest.clone() } else { order(&size, false) };
+            let ranked = if wrong { largest.clone() } else { ranked(&size, false) };
             let mut preferred = vec![false; x_best.len()];
             for &i in ranked.iter().filter(|i| !exclude.contains(i)).take(self.settings.dims) {
                 preferred[i] = true;
@@ -169,7 +170,7 @@ impl RolloutDecisionMaker {
     fn edit(&self, trace: &Trace, x: &[f64]) -> Vec<f64> {
         let space = self.task.space();
         let edit = match &self.task.config().representation {
-            RepresentationConfig::StateBasis(basis) => cartpole_edit(trace, x, space, basis),
+            RepresentationConfig::StateBasis(basis) => cartpole_edit(trace, x, basis),
             RepresentationConfig::TimeBasis(basis) => reacher_edit(trace, basis),
             RepresentationConfig::ProMp(path) => panda_edit(trace, path),
             _ => None,
@@ -189,20 +190,6 @@ impl DecisionMaker for RolloutDecisionMaker {
     }
 }
 
-/// Indices by `size`, largest first or smallest first; ties keep the lower index first.
-fn order(size: &[f64], largest_first: bool) -> Vec<usize> {
-    let mut order: Vec<usize> = (0..size.len()).collect();
-    order.sort_by(|&i, &j| {
-        let c = size[i].total_cmp(&size[j]);
-        if largest_first {
-            c.reverse()
-        } else {
-            c
-        }
-    });
-    order
-}
-
 fn scene_number(trace: &Trace, key: &str) -> Option<f64> {
     trace.scene.get(key).and_then(|v| v.as_f64())
 }
@@ -219,31 +206,11 @@ fn reached(trace: &Trace) -> bool {
 
 /// CartPole: make the policy push the catching way in the last states before the fall where
 /// it pushed wrong, changing the weights as little as it can (see the module docs).
-fn cartpole_edit(
-    trace: &Trace,
-    x: &[f64],
-    space: &Space,
-    basis: &ibo_envs::StateBasisConfig,
-) -> Option<Vec<f64>> {
+fn cartpole_edit(trace: &Trace, x: &[f64], basis: &ibo_envs::StateBasisConfig) -> Option<Vec<f64>> {
     if !trace.terminated {
         return None; // the pole stayed up until the time limit
     }
     let x_limit = scene_number(trace, "x_threshold").unwrap_or(2.4);
-    let activity = |state: &[f64]| -> Vec<f64> {
-        basis
-            .centres
-            .iter()
-            .map(|centre| {
-                let distance2: f64 = state
-                    .iter()
-                    .zip(&basis.scales)
-                    .zip(centre)
-                    .map(|((s, scale), c)| (s / scale - c).powi(2))
-                    .sum();
-                (-0.5 * distance2 / (basis.width * basis.width)).exp()
-            })
-            .collect()
-    };
     // Rows a_k (basis activity of each wrong state) and targets r_k for the change of the
     // weighted sum: from g_k to the catching sign with the same size (at least 0.1).
     let (mut rows, mut targets) = (Vec::new(), Vec::new());
@@ -262,7 +229,7 @@ fn cartpole_edit(
         if (*action >= 0.5) == right {
             continue;
         }
-        let a = activity(state);
+        let a = basis.activations(state);
         let g: f64 = a.iter().zip(x).map(|(a, w)| a * w).sum();
         let goal = if right { 1.0 } else { -1.0 } * g.abs().max(0.1);
         rows.push(a);
@@ -293,7 +260,6 @@ fn cartpole_edit(
             *e += a * r;
         }
     }
-    let _ = space;
     Some(edit)
 }
 

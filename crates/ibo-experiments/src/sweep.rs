@@ -259,14 +259,10 @@ impl Sweep {
         } else {
             f64::NAN
         };
-        let interactions = analysis
-            .results
-            .iter()
-            .find(|(c, _)| *c == self.condition)
-            .map(|(_, runs)| {
-                runs.iter().map(|r| r.interactions() as f64).sum::<f64>() / runs.len().max(1) as f64
-            })
-            .unwrap_or(f64::NAN);
+        let interactions = crate::report::table(&analysis)
+            .into_iter()
+            .find(|row| row.condition == self.condition)
+            .map_or(f64::NAN, |row| row.interactions);
         Ok(Point {
             value,
             gain: mean(&gains),

@@ -279,12 +279,13 @@ impl SimulatedDecisionMakerBuilder {
     }
 }
 
-/// Indices sorted by `key` (stable: ties keep the lower index first).
-fn sorted_by_distance(distance: &[f64], farthest_first: bool) -> Vec<usize> {
-    let mut order: Vec<usize> = (0..distance.len()).collect();
+/// Indices of `values` from the largest (`largest_first`) or the smallest; stable, so ties
+/// keep the lower index first. The simulated DMs rank their dimensions with it.
+pub fn ranked(values: &[f64], largest_first: bool) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..values.len()).collect();
     order.sort_by(|&i, &j| {
-        let c = distance[i].total_cmp(&distance[j]);
-        if farthest_first {
+        let c = values[i].total_cmp(&values[j]);
+        if largest_first {
             c.reverse()
         } else {
             c
@@ -337,7 +338,7 @@ impl SimulatedDecisionMaker {
         let mut x_user = x_best.to_vec();
         let u_ref = space.to_unit(&self.x_ref);
         let u_best = space.to_unit(x_best);
-        for &i in sorted_by_distance(&distance, true).iter().take(self.dims) {
+        for &i in ranked(&distance, true).iter().take(self.dims) {
             let noise = if self.noise_sd > 0.0 { self.noise_sd * self.rng.normal() } else { 0.0 };
             let u = (u_best[i] + self.step * (u_ref[i] - u_best[i]) + noise).clamp(0.0, 1.0);
             let p = &space.parameters()[i];
@@ -349,7 +350,7 @@ impl SimulatedDecisionMaker {
     /// The mask preferring the `dims` dimensions of `x` closest to `x_ref`.
     fn closest(&self, space: &Space, x: &[f64]) -> Vec<bool> {
         let mut preferred = vec![false; x.len()];
-        for &i in sorted_by_distance(&self.distances(space, x), false).iter().take(self.dims) {
+        for &i in ranked(&self.distances(space, x), false).iter().take(self.dims) {
             preferred[i] = true;
         }
         preferred

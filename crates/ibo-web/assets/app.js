@@ -61,9 +61,12 @@ async function api(path, options = {}) {
 
 // ---------- representation models (the same formulas as crates/ibo-envs) ----------
 // Normalized Gaussian bases over a phase s in [0, 1] (representation/basis.rs).
-function phaseBasis(n, width) {
+function phaseBasisShape(n, width) {
   const centres = n === 1 ? [0.5] : Array.from({ length: n }, (_, i) => i / (n - 1));
-  const sigma = width * (n === 1 ? 1 : 1 / (n - 1));
+  return { centres, sigma: width * (n === 1 ? 1 : 1 / (n - 1)) };
+}
+function phaseBasis(n, width) {
+  const { centres, sigma } = phaseBasisShape(n, width);
   return function values(s) {
     const v = centres.map((c) => Math.exp(-0.5 * ((s - c) / sigma) ** 2));
     const total = v.reduce((a, b) => a + b, 0);
@@ -88,8 +91,7 @@ function timeBasisPolicy(rep, theta, dims) {
 }
 // d phi_i / ds of the normalized bases: phi_i (sum_j phi_j (s - c_j) - (s - c_i)) / sigma^2.
 function phaseBasisDerivative(n, width) {
-  const centres = n === 1 ? [0.5] : Array.from({ length: n }, (_, i) => i / (n - 1));
-  const sigma = width * (n === 1 ? 1 : 1 / (n - 1));
+  const { centres, sigma } = phaseBasisShape(n, width);
   const values = phaseBasis(n, width);
   return function derivatives(s) {
     const phi = values(s);
@@ -255,10 +257,8 @@ function stripUnit(name) { return name.replace(/\s*\[.*\]\s*$/, ''); }
 function readable(name) { return stripUnit(name).replace(/_/g, ' '); }
 function unitOf(name) { const m = name.match(/\[(.*)\]/); return m ? m[1] : ''; }
 function timeBasisWindow(rep, j) {
-  const n = rep.bases_per_dimension;
-  const centre = (n === 1 ? 0.5 : j / (n - 1)) * rep.duration;
-  const sigma = rep.width * (n === 1 ? 1 : 1 / (n - 1)) * rep.duration;
-  return { centre, sigma };
+  const { centres, sigma } = phaseBasisShape(rep.bases_per_dimension, rep.width);
+  return { centre: centres[j] * rep.duration, sigma: sigma * rep.duration };
 }
 function parameterMeaning(i) {
   const s = app.session;

@@ -75,6 +75,24 @@ impl StateBasisConfig {
             output: StateBasisOutput::Threshold { above: 1.0, below: 0.0 },
         }
     }
+
+    /// The value of each basis at `observation`, `exp(-|z - c_i|^2 / (2 sigma^2))` with
+    /// `z_j = observation_j / scales_j`: the factors of the weights in the policy's sum.
+    pub fn activations(&self, observation: &[f64]) -> Vec<f64> {
+        let k = 0.5 / (self.width * self.width);
+        self.centres
+            .iter()
+            .map(|centre| {
+                let r2: f64 = observation
+                    .iter()
+                    .zip(&self.scales)
+                    .zip(centre)
+                    .map(|((o, s), c)| (o / s - c).powi(2))
+                    .sum();
+                (-r2 * k).exp()
+            })
+            .collect()
+    }
 }
 
 /// An RBF network over the normalized observation; theta = one weight per centre.

@@ -166,6 +166,8 @@ impl Verdict {
 /// otherwise (the shipped `panda`'s flat -100 of timeouts). When every run ends at the same
 /// value, every condition is at the ceiling.
 struct Bounds {
+    /// The largest final return of any run.
+    top: f64,
     ceiling: Vec<Condition>,
     floor: Vec<Condition>,
     plateau: Vec<(Condition, f64)>,
@@ -204,7 +206,7 @@ impl Bounds {
                 plateau.push((condition.clone(), value));
             }
         }
-        Self { ceiling, floor, plateau }
+        Self { top, ceiling, floor, plateau }
     }
 
     /// Whether `condition` is at a bound or a plateau.
@@ -374,11 +376,7 @@ fn claims(analysis: &Analysis, rows: &[TableRow]) -> String {
             checkpoints.insert(0, from);
         }
         // EI's mean at the best final return of the experiment: no IBO mean can be above it.
-        let top = analysis
-            .results
-            .iter()
-            .flat_map(|(_, runs)| runs.iter().map(|r| r.final_best()))
-            .fold(f64::NEG_INFINITY, f64::max);
+        let top = bounds.top;
         let mut behind_open = 0;
         let mut behind_at_ceiling = 0;
         let at: Vec<String> = checkpoints
