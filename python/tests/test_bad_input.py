@@ -193,6 +193,7 @@ def test_calls_out_of_order_raise_ibo_error():
         (lambda: ibo.Metric.regular(0), ValueError, "every"),
         (lambda: ibo.Metric.random(1.5), ValueError, "epsilon"),
         (lambda: ibo.Metric.improvement(0, 0.1), ValueError, "window"),
+        (lambda: ibo.Metric.improvement(25, 0.1, "mean"), ValueError, "relative_to"),
         (lambda: ibo.InteractiveSession.from_state("{}"), ValueError, "not a valid InteractiveSession"),
         (lambda: ibo.SimulatedDecisionMaker([0.5], BOUNDS), ValueError, "1 entries"),
         (lambda: ibo.SimulatedDecisionMaker([0.5, 9.0], BOUNDS), ValueError, "outside"),

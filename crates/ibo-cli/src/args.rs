@@ -22,11 +22,11 @@ pub struct MetricArgs {
     /// Regular metric: ask every N episodes, N >= 1 (default 25).
     #[arg(long)]
     pub every: Option<usize>,
-    /// Improvement metric: window in episodes, >= 1 (default 10).
+    /// Improvement metric: window in episodes, >= 1 (default 25).
     #[arg(long)]
     pub window: Option<usize>,
-    /// Improvement metric: ask when the relative improvement per episode falls below this
-    /// (default 1e-3).
+    /// Improvement metric: ask when the window's improvement per episode falls below this
+    /// fraction of the run's mean improvement per episode (default 0.1).
     #[arg(long, allow_negative_numbers = true)]
     pub threshold: Option<f64>,
     /// sigma_pref of eq. 9: variance of a preferred dimension in unit-cube units, > 0
@@ -40,7 +40,7 @@ impl MetricArgs {
     pub fn metric(&self) -> Result<Option<MetricConfig>> {
         let improvement = MetricConfig::improvement();
         let (default_window, default_threshold) = match improvement {
-            MetricConfig::Improvement { window, threshold } => (window, threshold),
+            MetricConfig::Improvement { window, threshold, .. } => (window, threshold),
             _ => unreachable!("the improvement metric's defaults"),
         };
         if let Some(epsilon) = self.epsilon {
@@ -50,12 +50,12 @@ impl MetricArgs {
             MetricConfig::Regular { every }.build().context("--every")?;
         }
         if let Some(window) = self.window {
-            MetricConfig::Improvement { window, threshold: default_threshold }
+            MetricConfig::improvement_with(window, default_threshold)
                 .build()
                 .context("--window")?;
         }
         if let Some(threshold) = self.threshold {
-            MetricConfig::Improvement { window: default_window, threshold }
+            MetricConfig::improvement_with(default_window, threshold)
                 .build()
                 .context("--threshold")?;
         }
@@ -74,10 +74,13 @@ impl MetricArgs {
             MetricConfig::Regular { every } => {
                 MetricConfig::Regular { every: self.every.unwrap_or(every) }
             }
-            MetricConfig::Improvement { window, threshold } => MetricConfig::Improvement {
-                window: self.window.unwrap_or(window),
-                threshold: self.threshold.unwrap_or(threshold),
-            },
+            MetricConfig::Improvement { window, threshold, relative_to } => {
+                MetricConfig::Improvement {
+                    window: self.window.unwrap_or(window),
+                    threshold: self.threshold.unwrap_or(threshold),
+                    relative_to,
+                }
+            }
         };
         Ok(Some(metric))
     }

@@ -160,7 +160,7 @@ pub fn run(args: CompareArgs) -> Result<()> {
     println!(
         "all rows but the last: EI (kappa 0) on {} candidates from the PEI proposal, no \
          polishing; metrics at defaults (random eps 0.9, regular every 25, improvement window \
-         10 threshold 1e-3)",
+         25 threshold 0.1 of the run's mean rate)",
         args.candidates
     );
     print!("{}", format_table(&rows));

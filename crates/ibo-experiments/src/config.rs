@@ -31,7 +31,7 @@
 //! metrics = ["random", "regular", "improvement"]
 //! random = { epsilon = 0.9 }        # settings of each listed metric
 //! regular = { every = 25 }
-//! improvement = { window = 10, threshold = 0.001 }
+//! improvement = { window = 25, threshold = 0.1 }  # relative_to = "run" (default) or "best"
 //!
 //! [decision_maker]                  # the simulated DM
 //! # kind = "oracle"                 # optional: "oracle" (knows the task's x_ref, default) or
@@ -45,7 +45,7 @@
 use crate::condition::{Baseline, Condition, MetricName};
 use crate::error::{Error, Result};
 use crate::problem::Problem;
-use ibo_interactive::{MetricConfig, Mode};
+use ibo_interactive::{MetricConfig, Mode, RateBase};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -183,8 +183,18 @@ pub struct RawRegular {
 pub struct RawImprovement {
     /// Episodes over which the improvement rate is measured.
     pub window: i64,
-    /// Ask when the relative improvement per episode falls below this.
+    /// Ask when the rate falls below this ([`ibo_interactive::metric::ImprovementMetric`]).
     pub threshold: f64,
+    /// What the window's improvement is divided by: `run` (the run's mean improvement per
+    /// episode, the default) or `best` (|best at the window's start|). Always stored, so a
+    /// results database written before the base existed (the `best` definition) is refused
+    /// rather than resumed with another metric.
+    #[serde(default = "run_base")]
+    pub relative_to: RateBase,
+}
+
+fn run_base() -> RateBase {
+    RateBase::Run
 }
 
 /// `[decision_maker]`.
@@ -452,11 +462,12 @@ impl Experiment {
                 }
                 MetricName::Improvement => {
                     let s = it.improvement.as_ref().ok_or_else(|| {
-                        missing("improvement", "improvement = { window = 10, threshold = 0.001 }")
+                        missing("improvement", "improvement = { window = 25, threshold = 0.1 }")
                     })?;
                     MetricConfig::Improvement {
                         window: count("interaction.improvement.window", s.window, "episodes")?,
                         threshold: s.threshold,
+                        relative_to: s.relative_to,
                     }
                 }
             };
@@ -474,8 +485,11 @@ impl Experiment {
         let unused = [
             it.random.as_ref().map(|r| ("random", MetricConfig::Random { epsilon: r.epsilon })),
             it.improvement.as_ref().filter(|r| r.window >= 1).map(|r| {
-                let settings =
-                    MetricConfig::Improvement { window: r.window as usize, threshold: r.threshold };
+                let settings = MetricConfig::Improvement {
+                    window: r.window as usize,
+                    threshold: r.threshold,
+                    relative_to: r.relative_to,
+                };
                 ("improvement", settings)
             }),
         ];

@@ -57,7 +57,7 @@ pub mod truncated;
 pub use decision_maker::{DecisionMaker, Query, Reply, SimulatedDecisionMaker};
 pub use error::{Error, Result};
 pub use feedback::{Feedback, FeedbackKind, Interaction};
-pub use metric::{InteractionMetric, Metric, MetricConfig};
+pub use metric::{InteractionMetric, Metric, MetricConfig, RateBase};
 pub use mode::Mode;
 pub use proposal::{Proposal, ProposalConfig};
 pub use run::{run, Observer, RunError, RunSummary};

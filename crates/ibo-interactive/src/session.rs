@@ -1030,7 +1030,7 @@ mod tests {
         let cases = [
             MetricConfig::Random { epsilon: 1.5 },
             MetricConfig::Regular { every: 0 },
-            MetricConfig::Improvement { window: 0, threshold: 0.01 },
+            MetricConfig::improvement_with(0, 0.01),
         ];
         for metric in cases {
             assert!(InteractiveOptimizer::new(config(Mode::Mixture, metric)).is_err());

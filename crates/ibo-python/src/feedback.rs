@@ -3,7 +3,9 @@
 
 use crate::convert::{self, array1, point};
 use crate::errors;
-use ibo_interactive::{Feedback, FeedbackKind, MetricConfig, Query, SimulatedDecisionMaker};
+use ibo_interactive::{
+    Feedback, FeedbackKind, MetricConfig, Query, RateBase, SimulatedDecisionMaker,
+};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -343,7 +345,7 @@ pub fn _query_from_json(text: &str) -> PyResult<PyQuery> {
 
 /// When the decision maker is asked, once the initial design is complete (never during it).
 /// Build with `Metric.regular(every)`,
-/// `Metric.random(epsilon)` or `Metric.improvement(window, threshold)`.
+/// `Metric.random(epsilon)` or `Metric.improvement(window, threshold, relative_to)`.
 #[pyclass(module = "ibo._ibo", name = "Metric", frozen)]
 #[derive(Clone)]
 pub struct PyMetric {
@@ -366,12 +368,24 @@ impl PyMetric {
         checked(MetricConfig::Random { epsilon })
     }
 
-    /// Ask when the best value's relative improvement per episode over `window` episodes falls
-    /// below `threshold` (defaults 10 and 0.001).
+    /// Ask when the best value's improvement per episode over the last `window` episodes
+    /// falls below `threshold` times the run's mean improvement per episode (defaults 25 and
+    /// 0.1). `relative_to="best"` divides by |best at the window's start| instead, this
+    /// project's earlier definition (then a threshold such as 0.001 per episode).
     #[staticmethod]
-    #[pyo3(signature = (window=10, threshold=0.001))]
-    fn improvement(window: usize, threshold: f64) -> PyResult<Self> {
-        checked(MetricConfig::Improvement { window, threshold })
+    #[pyo3(signature = (window=25, threshold=0.1, relative_to="run"))]
+    fn improvement(window: usize, threshold: f64, relative_to: &str) -> PyResult<Self> {
+        let relative_to = match relative_to {
+            "run" => RateBase::Run,
+            "best" => RateBase::Best,
+            other => {
+                return Err(PyValueError::new_err(format!(
+                    "relative_to={other:?} is not a base of the improvement rate; give \"run\" \
+                     (the run's mean rate, the default) or \"best\" (|best at the window's start|)"
+                )))
+            }
+        };
+        checked(MetricConfig::Improvement { window, threshold, relative_to })
     }
 
     /// `"regular"`, `"random"` or `"improvement"`.
@@ -388,8 +402,12 @@ impl PyMetric {
         match self.inner {
             MetricConfig::Regular { every } => format!("Metric.regular(every={every})"),
             MetricConfig::Random { epsilon } => format!("Metric.random(epsilon={epsilon})"),
-            MetricConfig::Improvement { window, threshold } => {
-                format!("Metric.improvement(window={window}, threshold={threshold})")
+            MetricConfig::Improvement { window, threshold, relative_to } => {
+                let base = relative_to.name();
+                format!(
+                    "Metric.improvement(window={window}, threshold={threshold}, \
+                     relative_to={base:?})"
+                )
             }
         }
     }

@@ -61,8 +61,9 @@ fn metric_name(metric: &ibo_interactive::MetricConfig) -> String {
     match metric {
         Random { epsilon } => format!("random (epsilon {epsilon})"),
         Regular { every } => format!("regular (every {every} episodes)"),
-        Improvement { window, threshold } => {
-            format!("improvement (window {window}, threshold {threshold})")
+        Improvement { window, threshold, relative_to } => {
+            let base = relative_to.name();
+            format!("improvement (window {window}, threshold {threshold}, relative to {base})")
         }
     }
 }

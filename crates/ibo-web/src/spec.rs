@@ -188,13 +188,14 @@ impl SpecRequest {
 }
 
 /// A metric as a person writes it: `regular every 5`, `random epsilon 0.9`,
-/// `improvement window 10 threshold 0.001`.
+/// `improvement window 25 threshold 0.1 relative to run`.
 fn describe(metric: &MetricConfig) -> String {
     match metric {
         MetricConfig::Random { epsilon } => format!("random epsilon {epsilon}"),
         MetricConfig::Regular { every } => format!("regular every {every}"),
-        MetricConfig::Improvement { window, threshold } => {
-            format!("improvement window {window} threshold {threshold}")
+        MetricConfig::Improvement { window, threshold, relative_to } => {
+            let base = relative_to.name();
+            format!("improvement window {window} threshold {threshold} relative to {base}")
         }
     }
 }

@@ -5,7 +5,7 @@ use super::analysis::{table, Analysis, TableRow};
 use super::{fmt, fmt_p, paper_figure, pretty, ALPHA};
 use crate::condition::{Baseline, Condition, MetricName};
 use crate::stats::{mann_whitney_u, tost_welch};
-use ibo_interactive::Mode;
+use ibo_interactive::{MetricConfig, Mode, RateBase};
 use std::fmt::Write;
 
 pub(crate) fn markdown_report(analysis: &Analysis, panels: &[(String, String)]) -> String {
@@ -717,12 +717,31 @@ fn deviations(analysis: &Analysis) -> String {
         exp.candidates
     ));
     line(format!("The decision maker is simulated, not a person. {}", dm_description(exp)));
-    line(
-        "The paper's improvement metric gives no formula. Here the rate is the best-so-far \
-         return's improvement over the last `window` completed episodes, relative to its value \
-         at the start of the window, per episode. After a query it waits `window` episodes."
-            .into(),
-    );
+    let improvement = exp.conditions.iter().find_map(|c| match c.base() {
+        Condition::Interactive { settings: s @ MetricConfig::Improvement { .. }, .. } => {
+            Some(s.clone())
+        }
+        _ => None,
+    });
+    if let Some(MetricConfig::Improvement { window, threshold, relative_to }) = improvement {
+        let base = match relative_to {
+            RateBase::Run => format!(
+                "divided by the run's mean improvement per episode since its first episode; it \
+                 asks when that ratio is below {threshold}"
+            ),
+            RateBase::Best => format!(
+                "divided by the absolute best at the window's start; it asks when that \
+                 relative rate is below {threshold} per episode"
+            ),
+        };
+        line(format!(
+            "The paper's improvement metric gives no formula. Here the rate is measured on the \
+             best return so far (all episodes, the decision maker's included): its improvement \
+             per episode over the last {window} completed episodes, {base}. After a query it \
+             waits {window} episodes, so that the next judgement sees only episodes after the \
+             answer."
+        ));
+    }
     let paper_runs = if environment.starts_with("panda") { 10 } else { 25 };
     if exp.runs != paper_runs {
         line(format!("{} runs per condition, where the paper has {paper_runs}.", exp.runs));
