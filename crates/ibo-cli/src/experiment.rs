@@ -41,7 +41,7 @@ pub struct SweepArgs {
     /// The sweep file: an experiment config with one IBO condition and a [sweep] table, e.g.
     /// configs/sweep/reacher-near.toml.
     pub config: PathBuf,
-    /// Output folder: the figure, the report, and every setting's results under runs/.
+    /// Output folder: the figure, the report, and the results under runs/ (EI's in runs/ei).
     #[arg(long)]
     pub out: PathBuf,
     /// Worker threads.

@@ -47,7 +47,8 @@ fn a_tiny_sweep_writes_its_figure_and_report() {
     let text = std::fs::read_to_string(&report).unwrap();
     assert!(text.contains("| noise_sd | gain over EI |"), "{text}");
     assert!(out.join("dm-quality.png").exists() && out.join("dm-quality.svg").exists());
-    assert_eq!(std::fs::read_dir(out.join("runs")).unwrap().count(), 2);
+    // The two settings' stores and EI's, which runs once.
+    assert_eq!(std::fs::read_dir(out.join("runs")).unwrap().count(), 3);
 
     // A knob that does not exist: exit 1, the key named, nothing written.
     let bad = dir.join("bad.toml");

@@ -13,10 +13,11 @@
 //! dims = [1, 2, 5, 10]
 //! ```
 //!
-//! Every DM setting is an experiment of its own, in `OUT/runs/SETTING`. Settings that coincide
-//! (the base value in each knob's list) run once. Run r of every setting uses the same seeds,
-//! and so does EI's run r. So the gain of run r is the paired difference of the condition's
-//! final best return and EI's. The figure shows the mean paired gain with its 95 %
+//! Every DM setting is an experiment of its own, in `OUT/runs/SETTING`, that runs the IBO
+//! condition alone. Settings that coincide (the base value in each knob's list) run once. EI
+//! runs once, in `OUT/runs/ei`: it does not depend on the DM. Run r of every setting uses the
+//! same seeds, and so does EI's run r. So the gain of run r is the paired difference of the
+//! condition's final best return and EI's. The figure shows the mean paired gain with its 95 %
 //! t-interval, per knob.
 
 use crate::config::{DmKind, RawConfig};
@@ -222,37 +223,60 @@ impl Sweep {
         )
     }
 
-    /// Runs every setting into `out/runs/` (finished settings are kept, interrupted ones
-    /// resumed) and returns the points per knob.
+    /// Runs EI once into `out/runs/ei` and every setting's IBO condition into
+    /// `out/runs/SETTING` (finished runs are kept, interrupted ones resumed), and returns the
+    /// points per knob. EI does not depend on the DM and its run r has the seeds of every
+    /// setting's run r, so one set of EI runs pairs with all settings.
     pub fn run(&self, out: &Path, jobs: usize, progress: bool) -> Result<Vec<(Knob, Vec<Point>)>> {
+        let ei = Condition::Baseline(Baseline::Ei);
+        let ei_dir = out.join("runs").join("ei");
+        if progress {
+            eprintln!("sweep: the EI baseline, once: {}", ei_dir.display());
+        }
+        self.run_one(&self.base, &ei, &ei_dir, jobs, progress)?;
+        let ei_finals = Analysis::load(&ei_dir)?.finals(&ei);
         let mut results = Vec::new();
         for (knob, values) in &self.knobs {
             let mut points = Vec::new();
             for &value in values {
                 let raw = self.raw(*knob, value);
                 let dir = out.join("runs").join(Self::setting_name(&raw));
-                let experiment = Experiment::from_raw(raw.clone(), &self.file)?;
-                let mut options = RunOptions::new(jobs);
-                options.resume = true;
-                options.progress = progress;
-                options.config_file = self.file.clone();
-                options.config_text = toml::to_string(&raw).unwrap_or_default();
                 if progress {
                     eprintln!("sweep {} = {value}: {}", knob.key(), dir.display());
                 }
-                run(&experiment, &dir, &options)?;
-                points.push(self.point(&dir, value)?);
+                self.run_one(&raw, &self.condition, &dir, jobs, progress)?;
+                points.push(self.point(&dir, value, &ei_finals)?);
             }
             results.push((*knob, points));
         }
         Ok(results)
     }
 
-    fn point(&self, dir: &Path, value: f64) -> Result<Point> {
+    /// Runs `condition` alone of the experiment `raw` into `dir`. The store keeps the whole
+    /// config, so `ibo experiment --resume` on `dir` would add the other condition.
+    fn run_one(
+        &self,
+        raw: &RawConfig,
+        condition: &Condition,
+        dir: &Path,
+        jobs: usize,
+        progress: bool,
+    ) -> Result<()> {
+        let mut experiment = Experiment::from_raw(raw.clone(), &self.file)?;
+        experiment.conditions.retain(|c| c == condition);
+        let mut options = RunOptions::new(jobs);
+        options.resume = true;
+        options.progress = progress;
+        options.config_file = self.file.clone();
+        options.config_text = toml::to_string(raw).unwrap_or_default();
+        run(&experiment, dir, &options)?;
+        Ok(())
+    }
+
+    fn point(&self, dir: &Path, value: f64, ei: &[f64]) -> Result<Point> {
         let analysis = Analysis::load(dir)?;
-        let ei = analysis.finals(&Condition::Baseline(Baseline::Ei));
         let ibo = analysis.finals(&self.condition);
-        let gains: Vec<f64> = ibo.iter().zip(&ei).map(|(a, b)| a - b).collect();
+        let gains: Vec<f64> = ibo.iter().zip(ei).map(|(a, b)| a - b).collect();
         let n = gains.len();
         let half_width = if n >= 2 {
             t_quantile(0.975, (n - 1) as f64) * (variance(&gains) / n as f64).sqrt()
@@ -268,7 +292,7 @@ impl Sweep {
             gain: mean(&gains),
             half_width,
             condition_mean: mean(&ibo),
-            ei_mean: mean(&ei),
+            ei_mean: mean(ei),
             interactions,
             runs: n,
         })

@@ -2,7 +2,7 @@
 
 use ibo_experiments::report::Analysis;
 use ibo_experiments::sweep::Sweep;
-use ibo_experiments::{Baseline, Condition, Error, Experiment};
+use ibo_experiments::{Baseline, Condition, Error, Experiment, RunOptions};
 use std::path::PathBuf;
 
 /// A tiny sweep: reacher-near, 3 runs of 12 episodes, mixture / regular, two knobs.
@@ -61,7 +61,7 @@ fn a_tiny_sweep_reports_the_paired_gains() {
     let out = dir.join("out");
     let results = sweep.run(&out, 2, false).unwrap();
     let settings = std::fs::read_dir(out.join("runs")).unwrap().count();
-    assert_eq!(settings, 4, "step 0.25, the base, error 0 and error 0.5");
+    assert_eq!(settings, 5, "EI, step 0.25, the base, error 0 and error 0.5");
     assert_eq!(results.len(), 2);
     let (_, error_points) = &results[1];
     assert_eq!(error_points.len(), 3);
@@ -70,10 +70,24 @@ fn a_tiny_sweep_reports_the_paired_gains() {
     assert_eq!((a.value, b.value), (0.5, 0.1));
     assert_eq!((a.gain, a.half_width, a.ei_mean), (b.gain, b.half_width, b.ei_mean));
     // The gain is the mean paired difference of final best returns, read back from the store.
+    // EI ran once, in its own store; the settings' stores hold the IBO condition alone.
     let base = out.join("runs").join("rollout-step0.5-noise0.02-error0.1-dims2");
     let analysis = Analysis::load(&base).unwrap();
-    let ei = analysis.finals(&Condition::Baseline(Baseline::Ei));
+    assert!(analysis.finals(&Condition::Baseline(Baseline::Ei)).is_empty());
+    let ei_store = Analysis::load(&out.join("runs").join("ei")).unwrap();
+    assert!(ei_store.finals(&sweep.condition).is_empty());
+    let ei = ei_store.finals(&Condition::Baseline(Baseline::Ei));
+    assert_eq!(ei.len(), 3);
     let ibo = analysis.finals(&sweep.condition);
+    // The same base config run as one experiment, both conditions in one store, gives the
+    // same runs: EI and the IBO condition do not depend on each other.
+    let base_toml = TINY.split("[sweep]").next().unwrap();
+    let full = Experiment::from_toml(base_toml, "sweep.toml").unwrap();
+    let full_dir = dir.join("full");
+    ibo_experiments::run(&full, &full_dir, &RunOptions::new(2)).unwrap();
+    let full = Analysis::load(&full_dir).unwrap();
+    assert_eq!(full.finals(&Condition::Baseline(Baseline::Ei)), ei);
+    assert_eq!(full.finals(&sweep.condition), ibo);
     let gain: f64 = ibo.iter().zip(&ei).map(|(a, b)| a - b).sum::<f64>() / ei.len() as f64;
     assert!((error_points[1].gain - gain).abs() < 1e-9, "{} vs {gain}", error_points[1].gain);
     assert!(error_points.iter().all(|p| p.half_width.is_finite() && p.runs == 3));
