@@ -3,11 +3,11 @@
 //! a session file is resumed, the stored ones (serve). Every value given is checked, with its
 //! flag named, whether or not the chosen metric uses it.
 
-use crate::choices::{Choice, MetricArg, TaskArg};
+use crate::choices::{Choice, MetricArg, RateBaseArg, TaskArg};
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use ibo_core::Space;
-use ibo_interactive::{MetricConfig, ProposalConfig};
+use ibo_interactive::{MetricConfig, ProposalConfig, RateBase};
 use std::time::Duration;
 
 /// When to ask the decision maker, and how a preference narrows the proposal.
@@ -29,6 +29,10 @@ pub struct MetricArgs {
     /// fraction of the run's mean improvement per episode (default 0.1).
     #[arg(long, allow_negative_numbers = true)]
     pub threshold: Option<f64>,
+    /// Improvement metric: what the window's rate is divided by: run (the run's mean rate,
+    /// default) or best (|best| at the window's start, as sessions saved before `run` existed).
+    #[arg(long, value_parser = Choice::<RateBaseArg>::new("relative-to"))]
+    pub relative_to: Option<RateBaseArg>,
     /// sigma_pref of eq. 9: variance of a preferred dimension in unit-cube units, > 0
     /// (default 0.01, a standard deviation of a tenth of the range).
     #[arg(long, allow_negative_numbers = true)]
@@ -63,7 +67,8 @@ impl MetricArgs {
             || self.epsilon.is_some()
             || self.every.is_some()
             || self.window.is_some()
-            || self.threshold.is_some();
+            || self.threshold.is_some()
+            || self.relative_to.is_some();
         if !given {
             return Ok(None);
         }
@@ -78,7 +83,7 @@ impl MetricArgs {
                 MetricConfig::Improvement {
                     window: self.window.unwrap_or(window),
                     threshold: self.threshold.unwrap_or(threshold),
-                    relative_to,
+                    relative_to: self.relative_to.map_or(relative_to, RateBase::from),
                 }
             }
         };

@@ -7,7 +7,7 @@ use clap::error::ErrorKind;
 use clap::ValueEnum;
 use ibo_core::{Acquisition, Kernel};
 use ibo_envs::TaskName;
-use ibo_interactive::{MetricConfig, Mode};
+use ibo_interactive::{MetricConfig, Mode, RateBase};
 use std::ffi::OsStr;
 use std::marker::PhantomData;
 
@@ -198,6 +198,24 @@ impl MetricArg {
             Self::Random => MetricConfig::random(),
             Self::Regular => MetricConfig::regular(),
             Self::Improvement => MetricConfig::improvement(),
+        }
+    }
+}
+
+/// `--relative-to`: the base of the improvement metric's rate.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum RateBaseArg {
+    /// The run's mean improvement per episode (the default).
+    Run,
+    /// |best| at the window's start (the definition of sessions saved before `run` existed).
+    Best,
+}
+
+impl From<RateBaseArg> for RateBase {
+    fn from(arg: RateBaseArg) -> Self {
+        match arg {
+            RateBaseArg::Run => RateBase::Run,
+            RateBaseArg::Best => RateBase::Best,
         }
     }
 }

@@ -107,7 +107,9 @@ fn flag(setting: ibo_web::Setting) -> Option<&'static str> {
     Some(match setting {
         Setting::Env => "--env",
         Setting::Mode => "--mode",
-        Setting::Metric => "--metric and its --every, --epsilon, --window, --threshold",
+        Setting::Metric => {
+            "--metric and its --every, --epsilon, --window, --threshold, --relative-to"
+        }
         Setting::Episodes => "--episodes",
         Setting::InitialPoints => "--init",
         Setting::Candidates => "--candidates",

@@ -92,13 +92,14 @@ fn human_lines_mark_dm_episodes() {
 /// (nothing on stdout).
 #[test]
 fn bad_interactive_settings_are_rejected_before_running() {
-    let cases: [(&[&str], &str); 7] = [
+    let cases: [(&[&str], &str); 8] = [
         (&["--sigma-pref", "0"], "--sigma-pref"),
         (&["--sigma-pref", "-0.5"], "--sigma-pref"),
         (&["--metric", "random", "--epsilon", "1.5"], "--epsilon"),
         (&["--metric", "random", "--epsilon", "-0.1"], "--epsilon"),
         (&["--every", "0"], "--every"),
         (&["--metric", "improvement", "--window", "0"], "--window"),
+        (&["--metric", "improvement", "--relative-to", "mean"], "--relative-to"),
         (&["--mode", "sometimes"], "--mode"),
     ];
     for (extra, flag) in cases {

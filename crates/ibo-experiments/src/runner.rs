@@ -130,7 +130,8 @@ pub fn run(experiment: &Experiment, dir: &Path, options: &RunOptions) -> Result<
     let start = Instant::now();
     let store = Store::open(dir)?;
     let fingerprint = experiment.fingerprint();
-    if store.has_results()? {
+    let existing = store.has_results()?;
+    if existing {
         if !options.resume {
             return Err(Error::AlreadyExists { dir: dir.to_path_buf() });
         }
@@ -150,6 +151,11 @@ pub fn run(experiment: &Experiment, dir: &Path, options: &RunOptions) -> Result<
         let names: Vec<String> = space.parameters().iter().map(|p| p.name.clone()).collect();
         store.set_meta("parameter_names", &serde_json::to_string(&names).expect("strings"))?;
     }
+    if existing && store.meta(crate::store::CONDITIONS_RUN)?.is_none() {
+        // Written before stores named their conditions: it ran every one of its config.
+        store.add_conditions_run(&store.experiment()?.conditions)?;
+    }
+    store.add_conditions_run(&experiment.conditions)?;
     let rows_discarded = store.discard_unfinished()?;
     let finished = store.finished_runs()?;
     let mut jobs = Vec::new();

@@ -3,7 +3,9 @@
 //! Tables:
 //! - `meta(key, value)`: `config_json` (the config's fingerprint, see
 //!   [`crate::Experiment::fingerprint`]), `config_toml` (the file as written), `config_file`,
-//!   `parameter_names` (JSON array), `wall_seconds` (summed over invocations), `jobs`.
+//!   `parameter_names` (JSON array), `wall_seconds` (summed over invocations), `jobs`,
+//!   `conditions_run` (JSON array of the condition names run here; absent in stores written
+//!   before it existed, which ran every condition of their config).
 //! - `episodes(condition, run, episode, source, parameters, return_value, best_so_far,
 //!   seconds)`, primary key `(condition, run, episode)`: one row per finished episode, written
 //!   as it finishes (its own transaction). `source` is `init` (the quasi-random design), `bo`
@@ -24,6 +26,8 @@ use std::path::{Path, PathBuf};
 
 /// The database file inside a results folder.
 pub const DATABASE: &str = "results.sqlite";
+/// The `meta` key of the conditions a store has run ([`Store::add_conditions_run`]).
+pub const CONDITIONS_RUN: &str = "conditions_run";
 /// `PRAGMA application_id` of a results database: "IBOX" in ASCII (a session file is "IBO1").
 pub const APPLICATION_ID: i32 = 0x4942_4f58;
 
@@ -241,13 +245,43 @@ impl Store {
             dir: dir.clone(),
             reason: "the database has no config".into(),
         })?;
-        let raw: RawConfig = serde_json::from_str(&json).map_err(|e| Error::NoResults {
+        let bad = |e: serde_json::Error| Error::NoResults {
             dir: dir.clone(),
             reason: format!(
                 "the stored config does not parse ({e}); was it made by another version?"
             ),
-        })?;
-        Experiment::from_raw(raw, &self.file.display().to_string())
+        };
+        let mut value: serde_json::Value = serde_json::from_str(&json).map_err(bad)?;
+        // A stored improvement metric without a base was written before the base existed,
+        // when the rate was relative to |best| (a new config always stores its base).
+        if let Some(improvement) =
+            value.pointer_mut("/interaction/improvement").and_then(|v| v.as_object_mut())
+        {
+            improvement.entry("relative_to").or_insert_with(|| "best".into());
+        }
+        let raw: RawConfig = serde_json::from_value(value).map_err(bad)?;
+        let mut experiment = Experiment::from_raw(raw, &self.file.display().to_string())?;
+        // A store that ran only some of its config's conditions (each store of `ibo sweep`)
+        // names them; older stores ran all.
+        if let Some(names) = self.meta(CONDITIONS_RUN)? {
+            let names: Vec<String> = serde_json::from_str(&names).map_err(bad)?;
+            experiment.conditions.retain(|c| names.contains(&c.name()));
+        }
+        Ok(experiment)
+    }
+
+    /// Adds `conditions` to the conditions this store has run ([`CONDITIONS_RUN`]).
+    pub fn add_conditions_run(&self, conditions: &[Condition]) -> Result<()> {
+        let mut names: Vec<String> = match self.meta(CONDITIONS_RUN)? {
+            Some(text) => serde_json::from_str(&text).unwrap_or_default(),
+            None => Vec::new(),
+        };
+        for condition in conditions {
+            if !names.contains(&condition.name()) {
+                names.push(condition.name());
+            }
+        }
+        self.set_meta(CONDITIONS_RUN, &serde_json::to_string(&names).expect("strings"))
     }
 
     /// Every episode of finished runs, ordered by condition, run, episode. A row whose

@@ -233,7 +233,25 @@ impl Sweep {
         if progress {
             eprintln!("sweep: the EI baseline, once: {}", ei_dir.display());
         }
-        self.run_one(&self.base, &ei, &ei_dir, jobs, progress)?;
+        // EI's store keeps the base config without the interaction: editing the metric settings
+        // does not invalidate it. Editing anything EI shares with the settings, or the base DM,
+        // does; the error then says to remove runs/ei.
+        let mut ei_raw = self.base.clone();
+        ei_raw.interaction.modes.clear();
+        ei_raw.interaction.metrics.clear();
+        ei_raw.interaction.random = None;
+        ei_raw.interaction.regular = None;
+        ei_raw.interaction.improvement = None;
+        self.run_one(&ei_raw, &ei, &ei_dir, jobs, progress).map_err(|e| match e {
+            Error::ConfigMismatch { dir, differences } => Error::ConfigMismatch {
+                dir,
+                differences: format!(
+                    "{differences}; it holds the EI runs of an earlier base config, remove it \
+                     to run EI again"
+                ),
+            },
+            other => other,
+        })?;
         let ei_finals = Analysis::load(&ei_dir)?.finals(&ei);
         let mut results = Vec::new();
         for (knob, values) in &self.knobs {

@@ -491,3 +491,47 @@ proptest::proptest! {
         }
     }
 }
+
+/// A results folder written before the improvement metric had a base stored it without
+/// `relative_to`, and ran it relative to |best|: read back, it says so. A new config stores
+/// its base, so such a folder is refused on resume rather than continued with another metric.
+#[test]
+fn stores_written_before_the_rate_base_read_as_relative_to_best() {
+    use ibo_experiments::Condition;
+    use ibo_interactive::{MetricConfig, RateBase};
+    let text = TINY
+        .replace("metrics = [\"regular\"]", "metrics = [\"improvement\"]")
+        .replace("regular = { every = 4 }", "improvement = { window = 4, threshold = 0.1 }");
+    let experiment = Experiment::from_toml(&text, "tiny.toml").unwrap();
+    let dir = fresh_dir("rate-base");
+    let mut options = RunOptions::new(2);
+    options.stop_after_episodes = Some(3);
+    run(&experiment, &dir, &options).unwrap();
+    let base_of = |store: &Store| -> Vec<RateBase> {
+        let conditions = store.experiment().unwrap().conditions;
+        conditions
+            .iter()
+            .filter_map(|c| match c {
+                Condition::Interactive {
+                    settings: MetricConfig::Improvement { relative_to, .. },
+                    ..
+                } => Some(*relative_to),
+                _ => None,
+            })
+            .collect()
+    };
+    let store = Store::open_existing(&dir).unwrap();
+    assert_eq!(base_of(&store), vec![RateBase::Run, RateBase::Run]);
+    // Take the base out of the stored config, as an older version wrote it.
+    let json = store.meta("config_json").unwrap().unwrap();
+    let old = json.replace(",\"relative_to\":\"run\"", "");
+    assert_ne!(old, json);
+    store.set_meta("config_json", &old).unwrap();
+    assert_eq!(base_of(&store), vec![RateBase::Best, RateBase::Best]);
+    drop(store);
+    options.resume = true;
+    options.stop_after_episodes = None;
+    let err = run(&experiment, &dir, &options).unwrap_err();
+    assert!(err.to_string().contains("interaction.improvement"), "{err}");
+    std::fs::remove_dir_all(dir).unwrap();
+}

@@ -2,7 +2,7 @@
 
 use ibo_experiments::report::Analysis;
 use ibo_experiments::sweep::Sweep;
-use ibo_experiments::{Baseline, Condition, Error, Experiment, RunOptions};
+use ibo_experiments::{Baseline, Condition, Error, Experiment, RunOptions, Store};
 use std::path::PathBuf;
 
 /// A tiny sweep: reacher-near, 3 runs of 12 episodes, mixture / regular, two knobs.
@@ -74,6 +74,10 @@ fn a_tiny_sweep_reports_the_paired_gains() {
     let base = out.join("runs").join("rollout-step0.5-noise0.02-error0.1-dims2");
     let analysis = Analysis::load(&base).unwrap();
     assert!(analysis.finals(&Condition::Baseline(Baseline::Ei)).is_empty());
+    // Each store says which conditions it ran, so its own report does not miss the other.
+    let ran = |dir: PathBuf| Store::open_existing(&dir).unwrap().experiment().unwrap().conditions;
+    assert_eq!(ran(base.clone()), vec![sweep.condition.clone()]);
+    assert_eq!(ran(out.join("runs").join("ei")), vec![Condition::Baseline(Baseline::Ei)]);
     let ei_store = Analysis::load(&out.join("runs").join("ei")).unwrap();
     assert!(ei_store.finals(&sweep.condition).is_empty());
     let ei = ei_store.finals(&Condition::Baseline(Baseline::Ei));
