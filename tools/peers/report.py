@@ -73,6 +73,18 @@ def main():
                 order = sorted(run.TOOLS, key=lambda t: medians[t][0])
                 for rank, t in enumerate(order, 1):
                     ranks[t].append(rank)
+            # Provisional, for a partial run: the same comparison on the seeds every tool has.
+            common = set(suite.SEEDS)
+            for t in run.TOOLS:
+                common &= {s for s, r in records.get((t, f.key), {}).items() if len(r["regret"]) >= budget}
+            if common and not complete:
+                on = {t: float(np.median([records[(t, f.key)][s]["regret"][budget - 1] for s in common]))
+                      for t in run.TOOLS}
+                peer = min(on[p] for p in PEERS)
+                tol = 1e-12 * max(1.0, abs(peer))
+                row["common"] = {"seeds": len(common), "medians": on, "ibo_no_worse": on["ibo"] <= peer + tol,
+                                 "ratio": on["ibo"] / peer if peer > 0 else (1.0 if on["ibo"] <= tol else float("inf")),
+                                 "ranks": {t: r for r, t in enumerate(sorted(run.TOOLS, key=lambda t: on[t]), 1)}}
             rows.append(row)
     summary["cells"] = rows
     mean_rank = {t: float(np.mean(ranks[t])) for t in run.TOOLS if ranks[t]}
@@ -95,6 +107,21 @@ def main():
                     f"the largest ratio ibo / best peer is {worst_ratio:.3g}; mean rank: "
                     + ", ".join(f"{t} {r:.2f}" for t, r in sorted(mean_rank.items(), key=lambda kv: kv[1])) + "."
                     if judged else "No cell is complete yet.") + "\n")
+    provisional = [r["common"] for r in rows if "common" in r]
+    if provisional:
+        k = sorted({c["seeds"] for c in provisional})
+        no_worse = sum(c["ibo_no_worse"] for c in provisional)
+        geo = float(np.exp(np.mean([np.log(max(c["ratio"], 1e-300)) for c in provisional if np.isfinite(c["ratio"])])))
+        worst = max(c["ratio"] for c in provisional)
+        prank = {t: float(np.mean([c["ranks"][t] for c in provisional])) for t in run.TOOLS}
+        summary["provisional"] = {"cells": len(provisional), "seeds": k, "ibo_no_worse": no_worse,
+                                  "geometric_mean_ratio": geo, "worst_ratio": worst, "mean_rank": prank}
+        lines.append(f"**Provisional, not a verdict**: on the seeds that every tool has in a cell "
+                     f"({', '.join(map(str, k))} of {seeds}), in the {len(provisional)} cells not yet complete, ibo's median "
+                     f"is no worse than the best peer's in {no_worse} ({100 * no_worse / len(provisional):.0f} %); the "
+                     f"geometric mean of ibo / best peer is {geo:.3g} and the largest {worst:.3g}; mean rank: "
+                     + ", ".join(f"{t} {r:.2f}" for t, r in sorted(prank.items(), key=lambda kv: kv[1]))
+                     + ". The last column gives the ratio on those seeds, in brackets.\n")
     lines.append("| function | d | kind | budget | " + " | ".join(run.TOOLS) + " | ibo / best peer |")
     lines.append("|---|---|---|---|" + "---|" * len(run.TOOLS) + "---|")
     for row in rows:
@@ -103,8 +130,11 @@ def main():
             v, n = row["medians"][t], row["runs"][t]
             cells.append(fmt(v) + ("" if n == seeds else f" ({n}/{seeds})"))
         ratio = row.get("ratio")
+        shown = "–" if ratio is None else f"{ratio:.3g}"
+        if ratio is None and "common" in row:
+            shown = f"({row['common']['ratio']:.3g} on {row['common']['seeds']})"
         lines.append(f"| {row['function']} | {row['dim']} | {row['kind']} | {row['budget']} | " + " | ".join(cells)
-                     + f" | {'–' if ratio is None else f'{ratio:.3g}'} |")
+                     + f" | {shown} |")
     figure = plot(records)
     if figure:
         lines.append(f"\n![regret against evaluations]({figure})\n")
