@@ -471,6 +471,21 @@ mod tests {
         assert_eq!(m.rate(&[f64::NEG_INFINITY, 1.0, 2.0]), None);
     }
 
+    /// The episodes at which `metric` asks over `episodes` episodes, when episode `e` returns
+    /// `best(e)` (a best-so-far curve).
+    fn asks_over(metric: &mut Metric, episodes: usize, best: impl Fn(usize) -> f64) -> Vec<usize> {
+        let mut rng = Rng::seed_from_u64(0);
+        let mut history = Vec::new();
+        let mut asked = Vec::new();
+        for episode in 0..episodes {
+            if metric.should_ask(episode, &history, &mut rng) {
+                asked.push(episode);
+            }
+            history.push(best(episode));
+        }
+        asked
+    }
+
     /// A run that improves for 15 episodes and then stagnates: with W = 10 the first ask is
     /// at the first episode whose window contains only stagnation, then every W. So with
     /// either base.
@@ -479,15 +494,7 @@ mod tests {
         for (relative_to, threshold) in [(RateBase::Run, 0.1), (RateBase::Best, 0.001)] {
             let mut metric =
                 MetricConfig::Improvement { window: 10, threshold, relative_to }.build().unwrap();
-            let mut rng = Rng::seed_from_u64(0);
-            let mut history = Vec::new();
-            let mut asked = Vec::new();
-            for episode in 0..60 {
-                if metric.should_ask(episode, &history, &mut rng) {
-                    asked.push(episode);
-                }
-                history.push(if episode < 15 { episode as f64 } else { 14.0 });
-            }
+            let asked = asks_over(&mut metric, 60, |e| if e < 15 { e as f64 } else { 14.0 });
             // Window [n-11, n-1] flat from n - 11 = 14, i.e. episode n = 25.
             assert_eq!(asked, vec![25, 35, 45, 55], "{relative_to:?}");
         }
@@ -498,15 +505,7 @@ mod tests {
     #[test]
     fn improvement_relative_to_the_run_asks_when_the_rate_breaks_down() {
         let mut metric = MetricConfig::improvement().build().unwrap();
-        let mut rng = Rng::seed_from_u64(0);
-        let mut history = Vec::new();
-        let mut asked = Vec::new();
-        for episode in 0..400 {
-            if metric.should_ask(episode, &history, &mut rng) {
-                asked.push(episode);
-            }
-            history.push((episode as f64).sqrt());
-        }
+        let asked = asks_over(&mut metric, 400, |e| (e as f64).sqrt());
         // With n entries the window gains sqrt(n - 1) - sqrt(n - 26) over 25 episodes and
         // the run sqrt(n - 1) over n - 1, so the rate is below 0.1 from the n where
         // 10 (n - 1) (sqrt(n - 1) - sqrt(n - 26)) < 25 sqrt(n - 1): never, since the ratio
@@ -514,15 +513,14 @@ mod tests {
         assert!(asked.is_empty(), "{asked:?}");
         // A curve that climbs for 50 episodes and then gains only 0.01 per episode does ask.
         let mut metric = MetricConfig::improvement().build().unwrap();
-        let mut history = Vec::new();
-        let mut asked = Vec::new();
-        for episode in 0..120 {
-            if metric.should_ask(episode, &history, &mut rng) {
-                asked.push(episode);
-            }
+        let asked = asks_over(&mut metric, 120, |episode| {
             let e = episode as f64;
-            history.push(if episode < 50 { e } else { 49.0 + 0.01 * (e - 49.0) });
-        }
+            if episode < 50 {
+                e
+            } else {
+                49.0 + 0.01 * (e - 49.0)
+            }
+        });
         // At episode 74 the window (entries 48 to 73) gains 1.24 over 25 episodes and the run
         // 49.24 over 73: a rate of 0.0735 < 0.1 (at episode 73 it is 0.130). The next
         // judgement, 25 episodes later, sees 0.25 gained against 49.49 over 98: 0.0198.
