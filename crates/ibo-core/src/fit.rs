@@ -102,6 +102,15 @@ pub struct FitOptions {
 /// suite (`tools/peers`, issue 11) against 0.25, 0.75, no pooling and one shared lengthscale.
 pub const DEFAULT_LENGTHSCALE_SPREAD: f64 = 0.5;
 
+/// The default [`FitOptions::noise_variance_bounds`], standardized output units. The floor of
+/// 1e-10 is scikit-learn's default nugget (`GaussianProcessRegressor(alpha=1e-10)`). Measured
+/// on the peer suite (`tools/peers`, issue 11) against 1e-4, 1e-6, 1e-8 and 1e-12: a floor of 1e-6
+/// treats every observation as noisy with sd 1e-3 of the outputs' spread, which on a
+/// noiseless objective stops the search from resolving the last digits near an optimum (the
+/// best stayed the same from 60 to 100 evaluations on Branin and Hartmann-3). Noisy objectives
+/// fit their noise far above any of these floors.
+pub const DEFAULT_NOISE_VARIANCE_BOUNDS: (f64, f64) = (1e-10, 1.0);
+
 impl Default for FitOptions {
     fn default() -> Self {
         Self {
@@ -111,7 +120,7 @@ impl Default for FitOptions {
             full_fit_growth: 1.25,
             lengthscale_bounds: (5e-3, 1e3),
             signal_variance_bounds: (1e-2, 1e2),
-            noise_variance_bounds: (1e-6, 1.0),
+            noise_variance_bounds: DEFAULT_NOISE_VARIANCE_BOUNDS,
             lengthscale_prior: false,
             lengthscales: Lengthscales::Ard,
             lengthscale_spread: DEFAULT_LENGTHSCALE_SPREAD,

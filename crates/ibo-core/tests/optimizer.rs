@@ -35,6 +35,26 @@ fn finds_branin_minimum() {
     assert!(regrets[2] < 0.05, "regrets {regrets:?}");
 }
 
+/// On a noiseless objective the search resolves an optimum to many digits: Branin's minimum
+/// is 10/(8 pi) = 0.397887357729738 (at (pi, 2.275) its squared term vanishes and the cosine
+/// is -1), and after 80 evaluations the median regret over three seeds is below 1e-6. With the
+/// old noise floor of 1e-6 (sd 1e-3 of the standardized outputs) the best stopped improving near
+/// 1e-5 (issue 11's peer suite: a median of 4e-5 at 60 and at 100 evaluations).
+#[test]
+fn resolves_branin_minimum_to_many_digits() {
+    let minimum = 10.0 / (8.0 * std::f64::consts::PI);
+    let mut regrets: Vec<f64> = (0..3)
+        .map(|seed| {
+            let mut opt = Optimizer::new(config("branin", seed)).unwrap();
+            run(&mut opt, "branin", 80);
+            opt.best().unwrap().y - minimum
+        })
+        .collect();
+    regrets.sort_by(f64::total_cmp);
+    assert!(regrets[0] >= -1e-12, "below the minimum: {regrets:?}");
+    assert!(regrets[1] < 1e-6, "regrets {regrets:?}");
+}
+
 /// save -> load -> ask returns the identical point, in the initial design, right after a
 /// refit, and between refits (where the GP was extended incrementally).
 #[test]
@@ -170,52 +190,63 @@ fn tell_without_ask_and_direction() {
     assert!((min.best().unwrap().y + 2.0).abs() < 1e-15);
 }
 
-/// The points asked of `scale * sum((x - 0.3)^2) + offset` on [0, 1]^2 over 25 evaluations.
-fn scaled_run(scale: f64, offset: f64) -> (Vec<Vec<f64>>, Vec<f64>) {
+/// The points asked of `scale * sum((x - 0.3)^2) + offset` on [0, 1]^2 over 25 evaluations,
+/// and the best point. With `along`, each ask is abandoned and `along`'s point is told in its
+/// place, so that every ask is made from the points from which `along`'s run made its own.
+fn scaled_run(scale: f64, offset: f64, along: Option<&[Vec<f64>]>) -> (Vec<Vec<f64>>, Vec<f64>) {
     let mut c = OptimizerConfig::new(Space::from_bounds(&[(0.0, 1.0), (0.0, 1.0)]).unwrap());
     c.direction = Direction::Minimize;
     c.initial_points = 5;
     c.seed = 3;
     let mut opt = Optimizer::new(c).unwrap();
     let mut points = Vec::new();
-    for _ in 0..25 {
-        let x = opt.ask().unwrap();
+    for i in 0..25 {
+        let mut x = opt.ask().unwrap();
+        points.push(x.clone());
+        if let Some(along) = along {
+            opt.abandon(&x).unwrap();
+            x = along[i].clone();
+        }
         let y = scale * x.iter().map(|v| (v - 0.3) * (v - 0.3)).sum::<f64>() + offset;
         opt.tell(&x, y).unwrap();
-        points.push(x);
     }
     (points, opt.best().unwrap().x.clone())
 }
 
 /// Results do not depend on the objective's units. Scaling by a power of two is exact in
 /// floating point, so from 2^-996 (1.5e-300) to 2^996 (6.7e299) every asked point is the
-/// same bit for bit. With any other scale and an offset, every one of the 25 asked points is
-/// the unscaled run's to within 1e-5 of the box, and the run ends as close to the optimum
-/// (0.3, 0.3). It used to stay at an initial point for 1e-13 and 1e160, whose standardization
-/// hit an absolute floor or overflowed.
+/// same bit for bit. With any other scale and an offset, each of the 25 asks, made from the
+/// unscaled run's points, is the unscaled run's ask to within 1e-4 of the box, and the run
+/// left to itself ends as close to the optimum (0.3, 0.3). It used to stay at an initial point
+/// for 1e-13 and 1e160, whose standardization hit an absolute floor or overflowed.
+///
+/// The 1e-4 is rounding: a change of 1e-16 in the standardized targets moves the polished
+/// maximum of EI, which is flat near an optimum the GP interpolates. With the noise floor at
+/// 1e-10 (issue 11) that moved an ask by 3.7e-5 at most over these 18 runs when this was
+/// written; with the floor at 1e-6 by 8.4e-7, and the bound was 1e-5. Each ask is compared from
+/// the same points because a run left to itself compounds the moves (5.6e-4 over 25 asks).
 #[test]
 fn results_do_not_depend_on_the_units_of_y() {
-    let (reference, best) = scaled_run(1.0, 0.0);
+    let (reference, best) = scaled_run(1.0, 0.0, None);
     for k in [-996, -300, -40, 40, 300, 996] {
-        let (points, _) = scaled_run(2f64.powi(k), 0.0);
+        let (points, _) = scaled_run(2f64.powi(k), 0.0, None);
         assert_eq!(points, reference, "scale 2^{k}");
     }
     let distance = |x: &[f64]| ((x[0] - 0.3).powi(2) + (x[1] - 0.3).powi(2)).sqrt();
     assert!(distance(&best) < 0.02, "the unscaled run ends {} away", distance(&best));
     for scale in [1e-300, 1e-13, 1e-11, 7.3, 1e160, 1e300] {
         for offset in [0.0, -3.0 * scale, 1e3 * scale] {
-            let (points, best) = scaled_run(scale, offset);
+            let (points, _) = scaled_run(scale, offset, Some(&reference));
             let deviation = points
                 .iter()
                 .zip(&reference)
                 .flat_map(|(p, q)| p.iter().zip(q).map(|(a, b)| (a - b).abs()))
                 .fold(0.0f64, f64::max);
-            // Rounding of the standardized targets (1e-16) moves the L-BFGS polish by < 1e-6
-            // (8.4e-7 at most over these 18 runs when this test was written).
             assert!(
-                deviation < 1e-5,
+                deviation < 1e-4,
                 "scale {scale:e}, offset {offset:e}: an asked point moved by {deviation:e}"
             );
+            let (_, best) = scaled_run(scale, offset, None);
             assert!(
                 distance(&best) < 0.02,
                 "scale {scale:e}, offset {offset:e}: the best point is {} from the optimum",

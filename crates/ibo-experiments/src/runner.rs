@@ -319,8 +319,14 @@ pub fn optimizer_config(
     config.kernel_alternatives.clear();
     config.fit.lengthscales = ibo_core::fit::Lengthscales::Isotropic;
     config.fit.lengthscale_prior = false;
+    // The noise floor these conditions were calibrated and run with (docs/results/calibration),
+    // from before the library's default moved (issue 11); the paper names none.
+    config.fit.noise_variance_bounds = PAPER_NOISE_VARIANCE_BOUNDS;
     config
 }
+
+/// The noise variance bounds of the paper's conditions (standardized output units).
+pub const PAPER_NOISE_VARIANCE_BOUNDS: (f64, f64) = (1e-6, 1.0);
 
 /// The session configuration of `condition` for the run seeded with `seed`.
 pub fn session_config(

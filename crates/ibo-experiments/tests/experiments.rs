@@ -535,3 +535,31 @@ fn stores_written_before_the_rate_base_read_as_relative_to_best() {
     assert!(err.to_string().contains("interaction.improvement"), "{err}");
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+/// The paper's conditions keep the GP they were calibrated with (one lengthscale, Matern 3/2,
+/// and the noise floor of that time), whatever the library's defaults become; the strong baseline is
+/// the library's default optimizer.
+#[test]
+fn paper_conditions_keep_their_gp_and_the_strong_baseline_follows_the_library() {
+    use ibo_core::fit::{FitOptions, Lengthscales};
+    use ibo_experiments::runner::{optimizer_config, PAPER_NOISE_VARIANCE_BOUNDS};
+    let e = tiny();
+    let space = e.problem().space();
+    assert!(e.conditions.contains(&ibo_experiments::Condition::Strong));
+    assert!(e.conditions.len() >= 4, "{:?}", e.conditions);
+    for condition in &e.conditions {
+        let c = optimizer_config(&e, &space, condition, 3);
+        if condition.base() == &ibo_experiments::Condition::Strong {
+            assert_eq!(c.fit, FitOptions::default());
+            assert_eq!(c.kernel_alternatives, vec![ibo_core::Kernel::Matern52]);
+        } else {
+            assert_eq!(c.kernel, ibo_core::Kernel::Matern32, "{condition:?}");
+            assert!(c.kernel_alternatives.is_empty());
+            assert_eq!(c.fit.lengthscales, Lengthscales::Isotropic);
+            assert!(!c.fit.lengthscale_prior);
+            assert_eq!(c.fit.noise_variance_bounds, PAPER_NOISE_VARIANCE_BOUNDS);
+            assert_eq!((c.polish_starts, c.local_candidates), (0, 0));
+        }
+    }
+    assert_ne!(FitOptions::default().noise_variance_bounds, PAPER_NOISE_VARIANCE_BOUNDS);
+}
