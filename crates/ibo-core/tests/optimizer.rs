@@ -36,13 +36,13 @@ fn finds_branin_minimum() {
 }
 
 /// On a noiseless objective the search resolves an optimum to many digits: Branin's minimum
-/// is 10/(8 pi) = 0.397887357729738 (at (pi, 2.275) its squared term vanishes and the cosine
-/// is -1), and after 80 evaluations the median regret over three seeds is below 1e-6. With the
+/// is 5/(4 pi) = 0.397887357729738 (`Function::minimum`, derived in its doc), and after 80
+/// evaluations the median regret over three seeds is below 1e-6. With the
 /// old noise floor of 1e-6 (sd 1e-3 of the standardized outputs) the best stopped improving near
 /// 1e-5 (issue 11's peer suite: a median of 4e-5 at 60 and at 100 evaluations).
 #[test]
 fn resolves_branin_minimum_to_many_digits() {
-    let minimum = 10.0 / (8.0 * std::f64::consts::PI);
+    let minimum = by_name("branin", None).unwrap().minimum();
     let mut regrets: Vec<f64> = (0..3)
         .map(|seed| {
             let mut opt = Optimizer::new(config("branin", seed)).unwrap();

@@ -550,8 +550,9 @@ fn paper_conditions_keep_their_gp_and_the_strong_baseline_follows_the_library() 
     for condition in &e.conditions {
         let c = optimizer_config(&e, &space, condition, 3);
         if condition.base() == &ibo_experiments::Condition::Strong {
-            assert_eq!(c.fit, FitOptions::default());
-            assert_eq!(c.kernel_alternatives, vec![ibo_core::Kernel::Matern52]);
+            let library = ibo_core::OptimizerConfig::new(space.clone());
+            assert_eq!(c.fit, library.fit);
+            assert_eq!(c.kernel_alternatives, library.kernel_alternatives);
         } else {
             assert_eq!(c.kernel, ibo_core::Kernel::Matern32, "{condition:?}");
             assert!(c.kernel_alternatives.is_empty());
