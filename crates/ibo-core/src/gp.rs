@@ -5,9 +5,10 @@
 //! `K = K_f(X, X) + sigma_y^2 I` (eq. 2's noise term).
 
 use crate::error::{Error, Result};
-use crate::kernel::{scaled_distance, Hyperparameters, Kernel};
+use crate::kernel::{Hyperparameters, Kernel};
 use crate::linalg::Cholesky;
 use crate::normal::LN_SQRT_2PI;
+use crate::vector;
 
 /// A GP conditioned on training data, at fixed hyperparameters.
 #[derive(Debug, Clone)]
@@ -17,6 +18,11 @@ pub struct GaussianProcess {
     inv_lengthscales: Vec<f64>,
     dim: usize,
     inputs: Vec<f64>,
+    /// The training inputs by coordinate (`columns[t][j]` is coordinate `t` of point `j`), so
+    /// that the distances from one point to all training points are computed a coordinate at
+    /// a time over contiguous memory (vectorized), in the same order of operations as
+    /// [`crate::kernel::scaled_distance`].
+    columns: Vec<Vec<f64>>,
     targets: Vec<f64>,
     cholesky: Cholesky,
     /// `K^-1 y`.
@@ -45,18 +51,25 @@ pub fn training_covariance(
 ) -> Vec<f64> {
     let n = inputs.len() / dim;
     let inv_l: Vec<f64> = hyper.lengthscales.iter().map(|l| 1.0 / l).collect();
+    let columns = by_coordinate(inputs, dim);
     let mut k = vec![0.0; n * n];
     for i in 0..n {
-        let xi = &inputs[i * dim..(i + 1) * dim];
+        let row = &mut k[i * n..i * n + i];
+        vector::add_squared_distances(&columns, &inputs[i * dim..(i + 1) * dim], &inv_l, row);
+        vector::covariances_from_squared(kernel, hyper.signal_variance, row);
         for j in 0..i {
-            let xj = &inputs[j * dim..(j + 1) * dim];
-            let v = hyper.signal_variance * kernel.correlation(scaled_distance(xi, xj, &inv_l));
-            k[i * n + j] = v;
-            k[j * n + i] = v;
+            k[j * n + i] = k[i * n + j];
         }
         k[i * n + i] = hyper.signal_variance + hyper.noise_variance;
     }
     k
+}
+
+/// The rows of `inputs` (`n x dim`, row-major) by coordinate: `columns[t][j]` is coordinate `t`
+/// of point `j`.
+fn by_coordinate(inputs: &[f64], dim: usize) -> Vec<Vec<f64>> {
+    let n = inputs.len() / dim;
+    (0..dim).map(|t| (0..n).map(|j| inputs[j * dim + t]).collect()).collect()
 }
 
 fn check_hyper(hyper: &Hyperparameters, dim: usize) -> Result<()> {
@@ -109,12 +122,14 @@ impl GaussianProcess {
         check_hyper(&hyper, dim)?;
         assert_eq!(cholesky.dim(), targets.len(), "factor of a different training set");
         let inv_lengthscales = hyper.lengthscales.iter().map(|l| 1.0 / l).collect();
+        let columns = by_coordinate(&inputs, dim);
         let mut gp = Self {
             kernel,
             hyper,
             inv_lengthscales,
             dim,
             inputs,
+            columns,
             targets,
             cholesky,
             alpha: Vec::new(),
@@ -137,6 +152,9 @@ impl GaussianProcess {
         let diagonal = self.hyper.signal_variance + self.hyper.noise_variance;
         self.cholesky.extend(&column, diagonal)?;
         self.inputs.extend_from_slice(x);
+        for (c, v) in self.columns.iter_mut().zip(x) {
+            c.push(*v);
+        }
         self.targets.push(y);
         self.update_alpha();
         Ok(())
@@ -188,14 +206,22 @@ impl GaussianProcess {
 
     /// `K_f(x, X)`, length `n`.
     pub fn covariance_with_training(&self, x: &[f64]) -> Vec<f64> {
-        let d = self.dim;
-        (0..self.len())
-            .map(|j| {
-                let xj = &self.inputs[j * d..(j + 1) * d];
-                self.hyper.signal_variance
-                    * self.kernel.correlation(scaled_distance(x, xj, &self.inv_lengthscales))
-            })
-            .collect()
+        let mut out = vec![0.0; self.len()];
+        self.covariance_into(x, &mut out);
+        out
+    }
+
+    /// Squared scaled distances from `x` to every training point into `out` (length `n`):
+    /// bit for bit `scaled_distance(x, x_j)^2`, summed over the coordinates in the same order.
+    fn squared_distances_into(&self, x: &[f64], out: &mut [f64]) {
+        out.fill(0.0);
+        vector::add_squared_distances(&self.columns, x, &self.inv_lengthscales, out);
+    }
+
+    /// `K_f(x, X)` into `out` (length `n`).
+    fn covariance_into(&self, x: &[f64], out: &mut [f64]) {
+        self.squared_distances_into(x, out);
+        vector::covariances_from_squared(self.kernel, self.hyper.signal_variance, out);
     }
 
     /// Posterior means and variances of the latent function at the rows of `points`
@@ -208,15 +234,11 @@ impl GaussianProcess {
         if n == 0 {
             return (vec![0.0; m], vec![self.hyper.signal_variance; m]);
         }
-        let mut cross = vec![0.0; m * n];
-        for i in 0..m {
-            let row = self.covariance_with_training(&points[i * d..(i + 1) * d]);
-            cross[i * n..(i + 1) * n].copy_from_slice(&row);
-        }
-        let means: Vec<f64> = (0..m)
-            .map(|i| cross[i * n..(i + 1) * n].iter().zip(&self.alpha).map(|(k, a)| k * a).sum())
-            .collect();
-        let v = self.cholesky.solve_lower_rows(&cross, m);
+        let mut means = vec![0.0; m];
+        let v = self.cholesky.solve_lower_columns(m, |i, column| {
+            self.covariance_into(&points[i * d..(i + 1) * d], column);
+            means[i] = column.iter().zip(&self.alpha).map(|(k, a)| k * a).sum();
+        });
         let variances = (0..m)
             .map(|j| {
                 let col = v.col_as_slice(j);
@@ -234,33 +256,32 @@ impl GaussianProcess {
         let n = self.len();
         let s2 = self.hyper.signal_variance;
         let mut k = vec![0.0; n];
-        // dk_j/dx = s2 g'(r)/r * (x - x_j) / l^2, stored row-major n x d.
-        let mut dk = vec![0.0; n * d];
-        for j in 0..n {
-            let xj = &self.inputs[j * d..(j + 1) * d];
-            let r = scaled_distance(x, xj, &self.inv_lengthscales);
-            let (g, dg) = self.kernel.correlation_and_derivative(r);
-            k[j] = s2 * g;
-            for t in 0..d {
-                let il = self.inv_lengthscales[t];
-                dk[j * d + t] = s2 * dg * (x[t] - xj[t]) * il * il;
-            }
+        self.squared_distances_into(x, &mut k);
+        // dk_j/dx_t = s2 g'(r)/r * (x_t - x_jt) / l_t^2: the factor s2 g'(r)/r per point here,
+        // the coordinate's part below.
+        let mut factor = vec![0.0; n];
+        vector::covariances_and_derivatives_from_squared(self.kernel, s2, &mut k, &mut factor);
+        for f in &mut factor {
+            *f *= s2;
         }
         let mean = k.iter().zip(&self.alpha).map(|(a, b)| a * b).sum();
-        let mut mean_gradient = vec![0.0; d];
-        for j in 0..n {
-            for t in 0..d {
-                mean_gradient[t] += self.alpha[j] * dk[j * d + t];
-            }
-        }
         let mut w = k.clone();
         self.cholesky.solve_in_place(&mut w); // K^-1 k
         let variance = (s2 - k.iter().zip(&w).map(|(a, b)| a * b).sum::<f64>()).max(0.0);
+        let mut mean_gradient = vec![0.0; d];
         let mut variance_gradient = vec![0.0; d];
-        for j in 0..n {
-            for t in 0..d {
-                variance_gradient[t] -= 2.0 * w[j] * dk[j * d + t];
+        for t in 0..d {
+            let il = self.inv_lengthscales[t];
+            let (mut gm, mut gv) = (0.0, 0.0);
+            for (((&v, &f), &a), &wj) in
+                self.columns[t].iter().zip(&factor).zip(&self.alpha).zip(&w)
+            {
+                let dk = f * (x[t] - v) * il * il;
+                gm += a * dk;
+                gv -= 2.0 * wj * dk;
             }
+            mean_gradient[t] = gm;
+            variance_gradient[t] = gv;
         }
         PointPrediction { mean, variance, mean_gradient, variance_gradient }
     }
@@ -299,20 +320,19 @@ pub(crate) fn marginal_likelihood_terms(
     let n = targets.len();
     let s2 = hyper.signal_variance;
     let inv_l: Vec<f64> = hyper.lengthscales.iter().map(|l| 1.0 / l).collect();
+    // The inputs by coordinate, so that the distances of point i to the points before it are
+    // computed a coordinate at a time over contiguous memory, in scaled_distance's order.
+    let columns = by_coordinate(inputs, dim);
     // Lower triangle of K packed row by row, and g'(r)/r of each pair for the gradient, so that
     // the gradient pass needs no second exponential.
-    let mut packed = Vec::with_capacity(n * (n + 1) / 2);
-    let mut packed_dg = Vec::with_capacity(n * (n + 1) / 2);
+    let mut packed = vec![0.0; n * (n + 1) / 2];
+    let mut packed_dg = vec![0.0; n * (n + 1) / 2];
     for i in 0..n {
-        let xi = &inputs[i * dim..(i + 1) * dim];
-        for j in 0..i {
-            let xj = &inputs[j * dim..(j + 1) * dim];
-            let (g, dg) = kernel.correlation_and_derivative(scaled_distance(xi, xj, &inv_l));
-            packed.push(s2 * g);
-            packed_dg.push(dg);
-        }
-        packed.push(s2 + hyper.noise_variance);
-        packed_dg.push(0.0);
+        let row = i * (i + 1) / 2;
+        let (k_row, dg_row) = (&mut packed[row..row + i], &mut packed_dg[row..row + i]);
+        vector::add_squared_distances(&columns, &inputs[i * dim..(i + 1) * dim], &inv_l, k_row);
+        vector::covariances_and_derivatives_from_squared(kernel, s2, k_row, dg_row);
+        packed[row + i] = s2 + hyper.noise_variance;
     }
     let fw = Cholesky::factor_with_inverse_packed(&packed, n)?;
     let mut alpha = targets.to_vec();
@@ -323,23 +343,23 @@ pub(crate) fn marginal_likelihood_terms(
     let mut grad = vec![0.0; dim + 2];
     let mut trace_w = 0.0;
     let mut signal = 0.0;
+    let mut c = vec![0.0; n];
     for i in 0..n {
-        let xi = &inputs[i * dim..(i + 1) * dim];
         let inv_col = fw.inverse.col_as_slice(i);
         let row = i * (i + 1) / 2;
         let wii = alpha[i] * alpha[i] - inv_col[i];
         trace_w += wii;
         signal += wii * s2; // K_f(x_i, x_i) = s2
         for j in 0..i {
-            let xj = &inputs[j * dim..(j + 1) * dim];
             // Off-diagonal pairs count twice (W and dK are symmetric).
             let wij = 2.0 * (alpha[i] * alpha[j] - inv_col[j]);
             signal += wij * packed[row + j];
-            let c = -wij * s2 * packed_dg[row + j];
-            for t in 0..dim {
-                let s = (xi[t] - xj[t]) * inv_l[t];
-                grad[t] += c * s * s;
-            }
+            c[j] = -wij * s2 * packed_dg[row + j];
+        }
+        // d/d log l_t of the pairs (i, j < i): sum_j c_j ((x_it - x_jt) / l_t)^2, in four
+        // interleaved partial sums so that it vectorizes.
+        for (t, (column, &il)) in columns.iter().zip(&inv_l).enumerate() {
+            grad[t] += vector::weighted_squared_offsets(&c[..i], column, inputs[i * dim + t], il);
         }
     }
     for g in grad.iter_mut().take(dim) {
@@ -348,4 +368,50 @@ pub(crate) fn marginal_likelihood_terms(
     grad[dim] = 0.5 * signal;
     grad[dim + 1] = 0.5 * hyper.noise_variance * trace_w;
     Ok((lml, grad, fw.cholesky))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kernel::scaled_distance;
+    use crate::rng::Rng;
+
+    /// The coordinate-major distances (kept up to date by `add`) give bit for bit the
+    /// covariances of the pairwise formula, and the batch prediction agrees with the one-point
+    /// prediction with gradients, which solves with the factor separately.
+    #[test]
+    fn coordinate_major_covariances_match_the_pairwise_formula() {
+        let mut rng = Rng::seed_from_u64(21);
+        let dim = 5;
+        let hyper = Hyperparameters {
+            lengthscales: vec![0.2, 0.5, 1.0, 0.05, 3.0],
+            signal_variance: 1.7,
+            noise_variance: 1e-6,
+        };
+        let inputs: Vec<f64> = (0..30 * dim).map(|_| rng.uniform()).collect();
+        let targets: Vec<f64> = (0..30).map(|_| rng.normal()).collect();
+        for kernel in [Kernel::Matern32, Kernel::Matern52, Kernel::SquaredExponential] {
+            let mut gp =
+                GaussianProcess::new(kernel, hyper.clone(), inputs.clone(), targets.clone(), dim)
+                    .unwrap();
+            for _ in 0..7 {
+                let x: Vec<f64> = (0..dim).map(|_| rng.uniform()).collect();
+                gp.add(&x, rng.normal()).unwrap();
+            }
+            let inv_l: Vec<f64> = hyper.lengthscales.iter().map(|l| 1.0 / l).collect();
+            let points: Vec<f64> = (0..9 * dim).map(|_| rng.uniform()).collect();
+            let (means, vars) = gp.predict(&points);
+            for (i, p) in points.chunks(dim).enumerate() {
+                let k = gp.covariance_with_training(p);
+                for (j, xj) in gp.inputs.chunks(dim).enumerate() {
+                    let pairwise =
+                        hyper.signal_variance * kernel.correlation(scaled_distance(p, xj, &inv_l));
+                    assert_eq!(k[j].to_bits(), pairwise.to_bits(), "{kernel} point {i} to {j}");
+                }
+                let one = gp.predict_with_gradient(p);
+                assert!((one.mean - means[i]).abs() < 1e-10, "{kernel}: mean {i}");
+                assert!((one.variance - vars[i]).abs() < 1e-10, "{kernel}: variance {i}");
+            }
+        }
+    }
 }

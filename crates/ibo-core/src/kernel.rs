@@ -6,6 +6,7 @@
 //! Williams, "Gaussian Processes for Machine Learning" (2006), eq. 4.17.
 
 use crate::error::{Error, Result};
+use crate::vector::exp_nonpositive;
 use serde::{Deserialize, Serialize};
 use std::str::FromStr;
 
@@ -36,10 +37,10 @@ impl Kernel {
     #[inline]
     pub fn correlation(self, r: f64) -> f64 {
         match self {
-            Kernel::Matern12 => (-r).exp(),
-            Kernel::Matern32 => (1.0 + SQRT3 * r) * (-SQRT3 * r).exp(),
-            Kernel::Matern52 => (1.0 + SQRT5 * r + 5.0 / 3.0 * r * r) * (-SQRT5 * r).exp(),
-            Kernel::SquaredExponential => (-0.5 * r * r).exp(),
+            Kernel::Matern12 => exp_nonpositive(-r),
+            Kernel::Matern32 => (1.0 + SQRT3 * r) * exp_nonpositive(-SQRT3 * r),
+            Kernel::Matern52 => (1.0 + SQRT5 * r + 5.0 / 3.0 * r * r) * exp_nonpositive(-SQRT5 * r),
+            Kernel::SquaredExponential => exp_nonpositive(-0.5 * r * r),
         }
     }
 
@@ -53,14 +54,14 @@ impl Kernel {
         match self {
             Kernel::Matern12 => {
                 if r > 0.0 {
-                    -(-r).exp() / r
+                    -exp_nonpositive(-r) / r
                 } else {
                     0.0
                 }
             }
-            Kernel::Matern32 => -3.0 * (-SQRT3 * r).exp(),
-            Kernel::Matern52 => -5.0 / 3.0 * (1.0 + SQRT5 * r) * (-SQRT5 * r).exp(),
-            Kernel::SquaredExponential => -(-0.5 * r * r).exp(),
+            Kernel::Matern32 => -3.0 * exp_nonpositive(-SQRT3 * r),
+            Kernel::Matern52 => -5.0 / 3.0 * (1.0 + SQRT5 * r) * exp_nonpositive(-SQRT5 * r),
+            Kernel::SquaredExponential => -exp_nonpositive(-0.5 * r * r),
         }
     }
 
@@ -69,19 +70,19 @@ impl Kernel {
     pub fn correlation_and_derivative(self, r: f64) -> (f64, f64) {
         match self {
             Kernel::Matern12 => {
-                let e = (-r).exp();
+                let e = exp_nonpositive(-r);
                 (e, if r > 0.0 { -e / r } else { 0.0 })
             }
             Kernel::Matern32 => {
-                let e = (-SQRT3 * r).exp();
+                let e = exp_nonpositive(-SQRT3 * r);
                 ((1.0 + SQRT3 * r) * e, -3.0 * e)
             }
             Kernel::Matern52 => {
-                let e = (-SQRT5 * r).exp();
+                let e = exp_nonpositive(-SQRT5 * r);
                 ((1.0 + SQRT5 * r + 5.0 / 3.0 * r * r) * e, -5.0 / 3.0 * (1.0 + SQRT5 * r) * e)
             }
             Kernel::SquaredExponential => {
-                let e = (-0.5 * r * r).exp();
+                let e = exp_nonpositive(-0.5 * r * r);
                 (e, -e)
             }
         }

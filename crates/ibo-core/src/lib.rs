@@ -25,6 +25,7 @@ pub mod optimizer;
 pub mod rng;
 pub mod sampler;
 pub mod space;
+mod vector;
 pub mod workers;
 
 pub use acquisition::Acquisition;

@@ -107,10 +107,22 @@ impl Cholesky {
         }
     }
 
-    /// Solves `A z = b` in place.
+    /// Solves `A z = b` in place: `L y = b`, then `L^T z = y`, by faer's blocked triangular
+    /// solves (a few times faster than the loops above at n in the hundreds).
     pub fn solve_in_place(&self, b: &mut [f64]) {
-        self.solve_lower_in_place(b);
-        self.solve_upper_in_place(b);
+        let n = self.dim();
+        assert_eq!(b.len(), n);
+        let mut z = faer::MatMut::from_column_major_slice_mut(b, n, 1);
+        faer::linalg::triangular_solve::solve_lower_triangular_in_place(
+            self.factor.as_ref(),
+            z.as_mut(),
+            Par::Seq,
+        );
+        faer::linalg::triangular_solve::solve_upper_triangular_in_place(
+            self.factor.transpose(),
+            z,
+            Par::Seq,
+        );
     }
 
     /// Solves `L Z = B` for `m` right-hand sides given as the rows of the row-major `m x n`
@@ -119,6 +131,27 @@ impl Cholesky {
         let n = self.dim();
         assert_eq!(rows.len(), n * m);
         let mut z = Mat::from_fn(n, m, |i, j| rows[j * n + i]);
+        faer::linalg::triangular_solve::solve_lower_triangular_in_place(
+            self.factor.as_ref(),
+            z.as_mut(),
+            Par::Seq,
+        );
+        z
+    }
+
+    /// Solves `L Z = B` for `m` right-hand sides that `fill(j, column)` writes, column `j` of
+    /// `B` (length `n`, zeroed) at a time; returns `Z` column-major as `n x m`. Equal to
+    /// [`Cholesky::solve_lower_rows`] of the same columns, without the row-major copy.
+    pub fn solve_lower_columns(
+        &self,
+        m: usize,
+        mut fill: impl FnMut(usize, &mut [f64]),
+    ) -> Mat<f64> {
+        let n = self.dim();
+        let mut z = Mat::zeros(n, m);
+        for j in 0..m {
+            fill(j, z.col_as_slice_mut(j));
+        }
         faer::linalg::triangular_solve::solve_lower_triangular_in_place(
             self.factor.as_ref(),
             z.as_mut(),
