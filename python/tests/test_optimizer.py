@@ -94,6 +94,22 @@ def test_observations_best_and_prediction():
     assert opt.config["direction"] == "minimize"
 
 
+def test_recommend_passes_over_a_lucky_draw():
+    # y = -(x - 0.3)^2 + noise (sd 0.05) at 40 points, and one lucky draw at x = 0.9 (true
+    # value -0.36, told 0.2): `best` is the lucky draw, `recommend` a point near 0.3 whose
+    # posterior mean lies below the lucky value.
+    rng = np.random.default_rng(8)
+    opt = ibo.Optimizer([(0.0, 1.0)], initial_points=5)
+    assert opt.recommend() is None
+    for x in (np.arange(40) + 0.5) / 40:
+        opt.tell([x], float(-(x - 0.3) ** 2 + 0.05 * rng.normal()))
+    opt.tell([0.9], 0.2)
+    opt.abandon(opt.ask())  # the ask fits the GP
+    assert opt.best[0][0] == 0.9
+    x, mean = opt.recommend()
+    assert abs(x[0] - 0.3) < 0.1 and -0.05 < mean < 0.2, (x, mean)
+
+
 def test_model_choices_reach_the_core():
     bounds = [(0.0, 1.0)] * 3
     auto = ibo.Optimizer(bounds)

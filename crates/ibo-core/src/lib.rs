@@ -36,6 +36,8 @@ pub use objective::{
     evaluation_seed, Completion, ConcurrentObjective, EvalContext, InOrder, Objective,
     ObjectiveError, Outcome, Threads,
 };
-pub use optimizer::{Direction, Observation, Optimizer, OptimizerConfig, PendingFantasy};
+pub use optimizer::{
+    Direction, Observation, Optimizer, OptimizerConfig, PendingFantasy, Recommendation,
+};
 pub use rng::Rng;
 pub use space::{Parameter, Space};

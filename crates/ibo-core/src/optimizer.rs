@@ -204,6 +204,18 @@ pub struct Observation {
     pub y: f64,
 }
 
+/// What [`Optimizer::recommend`] reports: a told point, the posterior mean of the objective
+/// there and the value that was told for it (user units and the objective's sign).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Recommendation {
+    /// The point (length `d`, user units).
+    pub x: Vec<f64>,
+    /// The posterior mean at `x`.
+    pub mean: f64,
+    /// The value told for `x`.
+    pub observed: f64,
+}
+
 #[derive(Debug, Clone)]
 struct Model {
     gp: GaussianProcess,
@@ -414,6 +426,40 @@ impl Optimizer {
             Some(b) if !dir.better(o.y, b.y) => Some(b),
             _ => Some(o),
         })
+    }
+
+    /// The told point whose posterior mean is best, with that mean: a report for noisy values,
+    /// where the best observation is often a lucky draw and its neighbours' values say so.
+    /// Where the fitted noise is at its floor the posterior mean at a told point is its value,
+    /// and this is [`Optimizer::best`]. On a rough noiseless objective the fit may take part of
+    /// the roughness for noise, and then [`Optimizer::best`] is the better report: on the peer
+    /// suite (`tools/peers`, 10 seeds) this point's median regret was 0.76 times the best
+    /// observation's on Branin with 2 % noise at 60 and 100 evaluations, and 1.8 to 2.4 times on
+    /// noiseless Branin and six-hump camel at 60 to 100. Before the first fit (in the initial
+    /// design), or if the model cannot be rebuilt, it is the best observation with its value.
+    /// `None` before the first tell.
+    pub fn recommend(&mut self) -> Option<Recommendation> {
+        let best = self.best()?.clone();
+        let fallback = Recommendation { x: best.x.clone(), mean: best.y, observed: best.y };
+        if self.hyperparameters.is_none() {
+            return Some(fallback);
+        }
+        let n = self.observations.len();
+        let model = match self.model.take() {
+            Some(m) if m.n == n => m,
+            _ => match self.rebuild_model() {
+                Ok(m) => m,
+                Err(_) => return Some(fallback),
+            },
+        };
+        let means = model.gp.training_means();
+        // Standardized means are oriented so that larger is better; the first of equals wins.
+        let i = (0..n).fold(0, |b, i| if means[i] > means[b] { i } else { b });
+        let sign = self.config.direction.sign();
+        let mean = model.offset + sign * model.scale * means[i];
+        self.model = Some(model);
+        let o = &self.observations[i];
+        Some(Recommendation { x: o.x.clone(), mean, observed: o.y })
     }
 
     /// The hyperparameters of the last fit (standardized units), if any.

@@ -344,3 +344,51 @@ fn hyperparameters_are_refitted_as_the_data_grows() {
         assert!(err.contains("refit_growth"), "{err}");
     }
 }
+
+/// `recommend` on noisy values: y = -(x - 0.3)^2 + noise (sd 0.05, seeded) at 40 points of
+/// [0, 1], plus one lucky draw at x = 0.9 (true value -0.36, told 0.2, above every other told
+/// value). The best observation is the lucky draw; the recommendation is a point near the true
+/// maximum at 0.3, with a posterior mean below the lucky draw's value. With noiseless values it
+/// is the best observation, and before the first fit it is the best observation with its value.
+#[test]
+fn recommend_is_not_fooled_by_a_lucky_draw() {
+    let truth = |x: f64| -(x - 0.3) * (x - 0.3);
+    let mut unit = OptimizerConfig::new(Space::from_bounds(&[(0.0, 1.0)]).unwrap());
+    unit.initial_points = 5;
+    let mut opt = Optimizer::new(unit.clone()).unwrap();
+    let mut rng = ibo_core::Rng::seed_from_u64(8);
+    for i in 0..40 {
+        let x = (i as f64 + 0.5) / 40.0;
+        opt.tell(&[x], truth(x) + 0.05 * rng.normal()).unwrap();
+    }
+    opt.tell(&[0.9], 0.2).unwrap();
+    assert!(opt.recommend().is_some());
+    let asked = opt.ask().unwrap(); // fits the GP
+    opt.abandon(&asked).unwrap();
+    assert_eq!(opt.best().unwrap().x, vec![0.9]);
+    let r = opt.recommend().unwrap();
+    assert!((r.x[0] - 0.3).abs() < 0.1, "recommended {r:?}");
+    assert!(r.mean < 0.2 && r.mean > -0.05, "posterior mean {}", r.mean);
+    assert_ne!(r.x, vec![0.9]);
+
+    // Noiseless Branin after 30 evaluations: the best observation.
+    let mut opt = Optimizer::new(config("branin", 3)).unwrap();
+    run(&mut opt, "branin", 30);
+    let (best, r) = (opt.best().unwrap().clone(), opt.recommend().unwrap());
+    assert_eq!(r.x, best.x);
+    assert!((r.mean - best.y).abs() < 1e-6 * (1.0 + best.y.abs()), "{} vs {}", r.mean, best.y);
+
+    // In the initial design there is no model yet.
+    let mut opt = Optimizer::new(unit).unwrap();
+    opt.tell(&[0.2], 1.0).unwrap();
+    opt.tell(&[0.7], 3.0).unwrap();
+    let r = opt.recommend().unwrap();
+    assert_eq!(
+        (r.x, r.mean.to_bits(), r.observed.to_bits()),
+        (vec![0.7], 3f64.to_bits(), 3f64.to_bits())
+    );
+    assert!(Optimizer::new(OptimizerConfig::new(Space::from_bounds(&[(0.0, 1.0)]).unwrap()))
+        .unwrap()
+        .recommend()
+        .is_none());
+}

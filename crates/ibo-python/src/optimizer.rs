@@ -182,6 +182,14 @@ impl PyOptimizer {
         best(py, &self.inner)
     }
 
+    /// The told point whose posterior mean is best, as `(x, mean)` (numpy array, float; your
+    /// units and sign): a report for noisy returns, where `best` is often a lucky draw. On a
+    /// noiseless objective report `best`: the fit may take part of its roughness for noise. In
+    /// the initial design, before the first fit, it is `best`. `None` before the first tell.
+    fn recommend<'py>(&mut self, py: Python<'py>) -> PyResult<Option<(Bound<'py, PyAny>, f64)>> {
+        self.inner.recommend().map(|r| Ok((array1(py, &r.x)?, r.mean))).transpose()
+    }
+
     /// The told points, a numpy array of shape `(n, d)`.
     #[getter(X)]
     fn points<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
