@@ -33,6 +33,7 @@ class Optimizer:
         lengthscales: str = "ard",
         lengthscale_spread: float = 0.5,
         pending_fantasy: str = "believer",
+        output_warping: str = "yeo-johnson",
         seed: int = 0,
     ) -> None: ...
     def ask(self) -> npt.NDArray[np.float64]: ...

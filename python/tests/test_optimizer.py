@@ -156,6 +156,27 @@ def test_batches_pending_points_and_abandon():
         ibo.Optimizer([(0.0, 1.0)], pending_fantasy="optimist")
 
 
+def test_output_warping_reaches_the_core_and_predictions_come_back_in_your_units():
+    bounds = [(-2.0, 2.0)] * 2
+    assert ibo.Optimizer(bounds).config["output_warping"] == "yeo-johnson"
+    plain = ibo.Optimizer(bounds, output_warping="none")
+    assert plain.config["output_warping"] == "none"
+    # Rosenbrock-2: values from about 0 to 3600, skewed, minimized.
+    def rosenbrock(x):
+        return float(100 * (x[1] - x[0] ** 2) ** 2 + (1 - x[0]) ** 2)
+    warped = ibo.Optimizer(bounds, direction="minimize", seed=2)
+    for _ in range(20):
+        x = warped.ask()
+        warped.tell(x, rosenbrock(x))
+    mean, sd = warped.predict(warped.X)
+    spread = float(warped.y.max() - warped.y.min())
+    assert spread > 100, spread
+    assert np.all(np.abs(mean - warped.y) <= 1e-3 * spread), np.max(np.abs(mean - warped.y))
+    assert np.all(np.isfinite(sd)) and np.all(sd >= 0)
+    with pytest.raises(ValueError, match="unknown output warping 'box-cox'"):
+        ibo.Optimizer(bounds, output_warping="box-cox")
+
+
 def test_empty_optimizer():
     opt = ibo.Optimizer([(0.0, 1.0)])
     assert opt.best is None and len(opt) == 0

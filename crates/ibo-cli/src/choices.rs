@@ -128,6 +128,24 @@ impl From<LengthscalesArg> for ibo_core::Lengthscales {
     }
 }
 
+/// `--output-warping`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum OutputWarpingArg {
+    /// A Yeo-Johnson power transform fitted to the returns (the default).
+    YeoJohnson,
+    /// Standardization only (the paper's GP).
+    None,
+}
+
+impl From<OutputWarpingArg> for ibo_core::OutputWarping {
+    fn from(arg: OutputWarpingArg) -> Self {
+        match arg {
+            OutputWarpingArg::YeoJohnson => Self::YeoJohnson,
+            OutputWarpingArg::None => Self::None,
+        }
+    }
+}
+
 /// `--acquisition`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum AcquisitionArg {

@@ -7,7 +7,9 @@
 //! its point came from: `init`, `bo` or `dm`.
 
 use crate::args::{positive_seconds, MetricArgs, Ros2EnvArgs};
-use crate::choices::{AcquisitionArg, Choice, DmArg, EnvArg, KernelArg, LengthscalesArg, ModeArg};
+use crate::choices::{
+    AcquisitionArg, Choice, DmArg, EnvArg, KernelArg, LengthscalesArg, ModeArg, OutputWarpingArg,
+};
 use crate::progress::Progress;
 use anyhow::{bail, Context, Result};
 use clap::Args;
@@ -88,6 +90,10 @@ pub struct OptimizeArgs {
     /// chosen by BIC (auto).
     #[arg(long, default_value = "ard", value_parser = Choice::<LengthscalesArg>::new("lengthscales"))]
     pub lengthscales: LengthscalesArg,
+    /// Transform of the returns before the GP sees them: a fitted Yeo-Johnson power
+    /// transform (yeo-johnson), or standardization only (none, the paper's GP).
+    #[arg(long, default_value = "yeo-johnson", value_parser = Choice::<OutputWarpingArg>::new("output-warping"))]
+    pub output_warping: OutputWarpingArg,
     /// Candidates per ask.
     #[arg(long, default_value_t = 1024)]
     pub candidates: usize,
@@ -287,6 +293,7 @@ fn setup(args: &OptimizeArgs) -> Result<Setup> {
     };
     args.kernel.apply(&mut config);
     config.fit.lengthscales = args.lengthscales.into();
+    config.output_warping = args.output_warping.into();
     config.acquisition = args.acquisition.build(args.kappa, args.lambda)?;
     config.initial_points = args.init;
     config.candidates = args.candidates;

@@ -1,6 +1,7 @@
 //! # ibo-core: the Bayesian-optimization core of `ibo`
 //!
-//! A Gaussian-process surrogate (zero mean on standardized outputs, Matern 1/2, 3/2, 5/2 or
+//! A Gaussian-process surrogate (zero mean on standardized outputs, optionally warped by a
+//! fitted Yeo-Johnson transform ([`warp`]), Matern 1/2, 3/2, 5/2 or
 //! squared-exponential kernel with one lengthscale per dimension (ARD, partially pooled), one
 //! shared, or either chosen by BIC; hyperparameters by maximum marginal likelihood), the acquisition functions EI, log-EI, PI and UCB of Feith and Rueckert's eqs. 5-7,
 //! and an ask/tell [`Optimizer`] that never owns the loop.
@@ -26,6 +27,7 @@ pub mod rng;
 pub mod sampler;
 pub mod space;
 mod vector;
+pub mod warp;
 pub mod workers;
 
 pub use acquisition::Acquisition;
@@ -41,3 +43,4 @@ pub use optimizer::{
 };
 pub use rng::Rng;
 pub use space::{Parameter, Space};
+pub use warp::OutputWarping;

@@ -3,7 +3,8 @@
 //!
 //! Points are in the user's units; values are in the objective's own sign, and the
 //! [`Direction`] says whether larger or smaller is better. Internally the GP sees the unit cube
-//! and standardized targets oriented so that larger is better.
+//! and standardized targets oriented so that larger is better, warped if the configuration says
+//! so ([`OutputWarping`]).
 
 use crate::acquisition::{Acquisition, MIN_STD};
 use crate::error::{invalid, Error, Result};
@@ -14,6 +15,7 @@ use crate::lbfgs::{minimize, LbfgsOptions};
 use crate::rng::Rng;
 use crate::sampler::{kronecker_points, CandidateSampler, Kronecker};
 use crate::space::Space;
+use crate::warp::{OutputMap, OutputWarping};
 use serde::{Deserialize, Serialize};
 use std::str::FromStr;
 
@@ -108,6 +110,10 @@ pub struct OptimizerConfig {
     /// flight): see [`PendingFantasy`].
     #[serde(default)]
     pub pending_fantasy: PendingFantasy,
+    /// A transform of the standardized values before the GP sees them (see [`OutputWarping`]).
+    /// States saved before this setting load with none.
+    #[serde(default)]
+    pub output_warping: OutputWarping,
     /// Seed of the design shift and the candidates.
     pub seed: u64,
 }
@@ -154,7 +160,7 @@ impl OptimizerConfig {
     /// Defaults: maximize, Matern 3/2 or 5/2 (whichever fits better), log-EI, 10 initial
     /// points, 1024 candidates plus 256 around the best observations, 4 polished for 20
     /// iterations, refit at every ask up to 100 observations and then every 2 % of growth,
-    /// pending points as believed, seed 0.
+    /// pending points as believed, values warped by a fitted Yeo-Johnson transform, seed 0.
     pub fn new(space: Space) -> Self {
         Self {
             space,
@@ -171,6 +177,7 @@ impl OptimizerConfig {
             refit_growth: DEFAULT_REFIT_GROWTH,
             fit: FitOptions::default(),
             pending_fantasy: PendingFantasy::default(),
+            output_warping: OutputWarping::YeoJohnson,
             seed: 0,
         }
     }
@@ -221,9 +228,8 @@ struct Model {
     gp: GaussianProcess,
     /// Observations included.
     n: usize,
-    /// `t = sign (y - offset) / scale`.
-    offset: f64,
-    scale: f64,
+    /// Told values to targets and back.
+    map: OutputMap,
 }
 
 /// The ask/tell Bayesian optimizer. Its whole state serializes (serde), RNG included; the GP
@@ -339,38 +345,6 @@ impl TryFrom<OptimizerState> for Optimizer {
     }
 }
 
-/// Standardization `(offset, scale)` of values: mean and (population) standard deviation, so
-/// that the model sees the same targets whatever the objective's units. Values of any finite
-/// magnitude work; a spread below 1e-12 of the values' magnitude counts as none and the
-/// scale is that floor (relative to the values, so 1e-13-sized objectives are modelled as well
-/// as 1-sized ones; all zeros give scale 1).
-fn standardization(values: &[f64]) -> (f64, f64) {
-    let n = values.len() as f64;
-    let largest = values.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    // Work in units of a power of two near the largest magnitude: dividing by it is exact, so
-    // the targets are bit for bit those of the values times any power of two, and neither the
-    // sums nor the squares overflow or underflow, from 1e-300 to 1e300.
-    let unit = if largest > 0.0 && largest.is_finite() {
-        2f64.powi(largest.log2().floor() as i32)
-    } else {
-        1.0
-    };
-    let mean = values.iter().map(|v| v / unit).sum::<f64>() / n;
-    let var = values.iter().map(|v| (v / unit - mean).powi(2)).sum::<f64>() / n;
-    let (mean, sd) = (mean * unit, var.sqrt() * unit);
-    // A spread below the floor is rounding noise: scale by the floor, so that targets stay
-    // near 0 (a 1-ulp offset of 1e308 would otherwise become a target of 1e292).
-    let floor = 1e-12 * mean.abs();
-    let scale = if sd > 0.0 && sd > floor {
-        sd
-    } else if floor > 0.0 {
-        floor
-    } else {
-        1.0
-    };
-    (mean, scale)
-}
-
 impl Optimizer {
     /// A fresh optimizer with no observations.
     pub fn new(config: OptimizerConfig) -> Result<Self> {
@@ -455,8 +429,7 @@ impl Optimizer {
         let means = model.gp.training_means();
         // Standardized means are oriented so that larger is better; the first of equals wins.
         let i = (0..n).fold(0, |b, i| if means[i] > means[b] { i } else { b });
-        let sign = self.config.direction.sign();
-        let mean = model.offset + sign * model.scale * means[i];
+        let mean = model.map.value(means[i]);
         self.model = Some(model);
         let o = &self.observations[i];
         Some(Recommendation { x: o.x.clone(), mean, observed: o.y })
@@ -510,7 +483,7 @@ impl Optimizer {
             let hyper = model.gp.hyperparameters().clone();
             (model, hyper, false)
         } else {
-            let (inputs, targets, offset, scale) = self.training_data(n);
+            let (inputs, targets, map) = self.training_data(n);
             let full = self.hyperparameters.is_none()
                 || n as f64 >= self.config.fit.full_fit_growth * self.full_fit_at as f64;
             let start = match (&self.hyperparameters, full) {
@@ -565,7 +538,7 @@ impl Optimizer {
                 self.config.space.dim(),
                 fit.cholesky,
             )?;
-            (Model { gp, n, offset, scale }, fit.hyperparameters, true)
+            (Model { gp, n, map }, fit.hyperparameters, true)
         };
         let unit = if self.pending.is_empty() {
             self.maximize_acquisition(&model, sampler, &mut rng)
@@ -707,11 +680,10 @@ impl Optimizer {
             if model.n + 1 == n {
                 let u = self.config.space.to_unit(x);
                 if model.gp.add(&u, 0.0).is_ok() {
-                    let (_, targets, offset, scale) = self.training_data(n);
+                    let (_, targets, map) = self.training_data(n);
                     model.gp.set_targets(targets);
                     model.n = n;
-                    model.offset = offset;
-                    model.scale = scale;
+                    model.map = map;
                     self.model = Some(model);
                 }
             }
@@ -722,6 +694,8 @@ impl Optimizer {
     /// Posterior mean and standard deviation of the objective (user units and sign) at each
     /// point of `points` (user units). Needs at least one observation and a fitted model (any
     /// ask after the initial design fits one); before that, uses the default hyperparameters.
+    /// With an [`OutputWarping`] the GP's mean maps back to the objective's posterior median,
+    /// and its standard deviation to first order (times the slope of the inverse transform).
     pub fn predict(&mut self, points: &[Vec<f64>]) -> Result<Vec<(f64, f64)>> {
         for p in points {
             self.config.space.check_finite(p)?;
@@ -735,26 +709,24 @@ impl Optimizer {
         };
         let flat: Vec<f64> = points.iter().flat_map(|p| self.config.space.to_unit(p)).collect();
         let (means, vars) = model.gp.predict(&flat);
-        let sign = self.config.direction.sign();
         let out = means
             .iter()
             .zip(&vars)
-            .map(|(m, v)| (model.offset + sign * model.scale * m, model.scale * v.sqrt()))
+            .map(|(m, v)| (model.map.value(*m), model.map.spread(*m, v.sqrt())))
             .collect();
         self.model = Some(model);
         Ok(out)
     }
 
-    /// Unit-cube inputs and standardized, maximization-oriented targets of the first `n`
-    /// observations.
-    fn training_data(&self, n: usize) -> (Vec<f64>, Vec<f64>, f64, f64) {
+    /// Unit-cube inputs and standardized (warped, if so configured), maximization-oriented
+    /// targets of the first `n` observations, with the map that made the targets.
+    fn training_data(&self, n: usize) -> (Vec<f64>, Vec<f64>, OutputMap) {
         let obs = &self.observations[..n];
         let ys: Vec<f64> = obs.iter().map(|o| o.y).collect();
-        let (offset, scale) = standardization(&ys);
-        let sign = self.config.direction.sign();
+        let map = OutputMap::fit(&ys, self.config.direction.sign(), self.config.output_warping);
         let inputs = obs.iter().flat_map(|o| self.config.space.to_unit(&o.x)).collect();
-        let targets = ys.iter().map(|y| sign * (y - offset) / scale).collect();
-        (inputs, targets, offset, scale)
+        let targets = ys.iter().map(|&y| map.target(y)).collect();
+        (inputs, targets, map)
     }
 
     /// Rebuilds the GP exactly as the live path built it: a full factorization of the first
@@ -765,14 +737,14 @@ impl Optimizer {
         let hyper =
             self.hyperparameters.clone().unwrap_or_else(|| self.config.fit.default_start(dim));
         let base = self.factored_at.min(n).max(1);
-        let (inputs, _, _, _) = self.training_data(base);
+        let (inputs, _, _) = self.training_data(base);
         let mut gp = GaussianProcess::new(self.kernel(), hyper, inputs, vec![0.0; base], dim)?;
         for o in &self.observations[base..n] {
             gp.add(&self.config.space.to_unit(&o.x), 0.0)?;
         }
-        let (_, targets, offset, scale) = self.training_data(n);
+        let (_, targets, map) = self.training_data(n);
         gp.set_targets(targets);
-        Ok(Model { gp, n, offset, scale })
+        Ok(Model { gp, n, map })
     }
 
     fn maximize_acquisition(

@@ -313,6 +313,10 @@ fn a_linear_objective_is_climbed_at_any_scale() {
 
 /// `refit_growth`: at 200 observations and 0.02 the hyperparameters are refitted after 4 new
 /// observations, not before; 0 refits at every ask; out-of-range values are refused.
+///
+/// A refit is seen by its hyperparameters changing, so the targets are not warped here: with
+/// Branin's values warped (lambda 2, a sharp optimum of the Matern 5/2 likelihood) the warm
+/// refit's few evaluations find no decrease from its start and return it unchanged.
 #[test]
 fn hyperparameters_are_refitted_as_the_data_grows() {
     let f = by_name("branin", None).unwrap();
@@ -322,6 +326,7 @@ fn hyperparameters_are_refitted_as_the_data_grows() {
     for (growth, stale_asks) in [(0.02, 3), (0.0, 0)] {
         let mut c = config("branin", 1);
         c.refit_growth = growth;
+        c.output_warping = ibo_core::OutputWarping::None;
         let mut opt = Optimizer::new(c).unwrap();
         for _ in 0..200 {
             let x = point(&mut rng);
@@ -391,4 +396,44 @@ fn recommend_is_not_fooled_by_a_lucky_draw() {
         .unwrap()
         .recommend()
         .is_none());
+}
+
+/// With the output warping (the default), the model's predictions map back to the objective's
+/// units: at the told points of a skewed objective (Rosenbrock-4, values from about 1 to 1e5)
+/// the posterior median is the told value to within 1e-3 of the values' spread, and a
+/// minimization's best observed point has the lowest prediction of all told points.
+#[test]
+fn a_warped_model_predicts_the_told_values() {
+    let mut opt = Optimizer::new(config("rosenbrock", 2)).unwrap();
+    run(&mut opt, "rosenbrock", 30);
+    assert_eq!(opt.config().output_warping, ibo_core::OutputWarping::YeoJohnson);
+    let xs: Vec<Vec<f64>> = opt.observations().iter().map(|o| o.x.clone()).collect();
+    let ys: Vec<f64> = opt.observations().iter().map(|o| o.y).collect();
+    let spread = ys.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+        - ys.iter().copied().fold(f64::INFINITY, f64::min);
+    assert!(spread > 1e3, "spread {spread}");
+    let predicted = opt.predict(&xs).unwrap();
+    for ((mean, sd), y) in predicted.iter().zip(&ys) {
+        assert!((mean - y).abs() <= 1e-3 * spread, "predicted {mean}, told {y}");
+        assert!(sd.is_finite() && *sd >= 0.0, "sd {sd}");
+    }
+    let best = opt.best().unwrap().y;
+    let lowest = predicted.iter().map(|p| p.0).fold(f64::INFINITY, f64::min);
+    assert!((lowest - best).abs() <= 1e-3 * spread, "lowest prediction {lowest}, best {best}");
+}
+
+/// A state saved before the output warping existed (no `output_warping` field) loads with
+/// none, so a resumed run goes on with the model it started with; a saved warping survives.
+#[test]
+fn states_keep_their_output_warping() {
+    let mut opt = Optimizer::new(config("branin", 4)).unwrap();
+    run(&mut opt, "branin", 12);
+    let saved = serde_json::to_value(&opt).unwrap();
+    assert_eq!(saved["config"]["output_warping"], "yeo-johnson");
+    let again: Optimizer = serde_json::from_value(saved.clone()).unwrap();
+    assert_eq!(again.config().output_warping, ibo_core::OutputWarping::YeoJohnson);
+    let mut old = saved;
+    old["config"].as_object_mut().unwrap().remove("output_warping");
+    let old: Optimizer = serde_json::from_value(old).unwrap();
+    assert_eq!(old.config().output_warping, ibo_core::OutputWarping::None);
 }

@@ -187,3 +187,41 @@ fn acquisition_functions_match_mpmath() {
         assert!(close(upper_confidence_bound(mean, std, lambda), f("ucb"), 1e-14));
     }
 }
+
+/// The Yeo-Johnson transform, its profile log-likelihood and the fitted `lambda` against
+/// scipy.stats (`yeojohnson`, `yeojohnson_llf`, `yeojohnson_normmax`), from
+/// tools/reference/yeo_johnson_fixture.py. scipy's maximum is unbounded; ibo searches [0, 2],
+/// so the expected fit is scipy's clamped to that interval (the `heavy_left` set's is above 2).
+#[test]
+fn yeo_johnson_matches_scipy() {
+    use ibo_core::warp::{fit_yeo_johnson, yeo_johnson, yeo_johnson_log_likelihood};
+    let fixture = load("yeo_johnson.json");
+    assert!(fixture["library"].as_str().unwrap().starts_with("scipy 1.17.1"));
+    let cases = fixture["cases"].as_array().unwrap();
+    assert_eq!(cases.len(), 4);
+    let mut clamped = 0;
+    for case in cases {
+        let name = case["name"].as_str().unwrap();
+        let values = floats(&case["values"]);
+        let lambdas = floats(&case["lambdas"]);
+        for (k, &lambda) in lambdas.iter().enumerate() {
+            let expected = floats(&case["transformed"][k]);
+            for (t, e) in values.iter().zip(&expected) {
+                let got = yeo_johnson(lambda, *t);
+                assert!(close(got, *e, 1e-13), "{name}: psi({lambda}, {t}) = {got}, scipy {e}");
+            }
+            let llf = case["log_likelihood"][k].as_f64().unwrap();
+            let got = yeo_johnson_log_likelihood(lambda, &values);
+            assert!(close(got, llf, 1e-11), "{name}: llf({lambda}) = {got}, scipy {llf}");
+        }
+        let mle = case["lambda_mle"].as_f64().unwrap();
+        clamped += usize::from(!(0.0..=2.0).contains(&mle));
+        let expected = mle.clamp(0.0, 2.0);
+        let got = fit_yeo_johnson(&values);
+        assert!(
+            (got - expected).abs() < 1e-6,
+            "{name}: lambda {got}, scipy {mle} clamped {expected}"
+        );
+    }
+    assert_eq!(clamped, 1, "one data set tests the clamp");
+}

@@ -319,6 +319,7 @@ pub fn optimizer_config(
     config.kernel_alternatives.clear();
     config.fit.lengthscales = ibo_core::fit::Lengthscales::Isotropic;
     config.fit.lengthscale_prior = false;
+    config.output_warping = ibo_core::OutputWarping::None;
     // The noise floor these conditions were calibrated and run with (docs/results/calibration),
     // from before the library's default moved (issue 11); the paper names none.
     config.fit.noise_variance_bounds = PAPER_NOISE_VARIANCE_BOUNDS;

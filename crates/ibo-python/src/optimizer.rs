@@ -30,6 +30,7 @@ pub fn config(
     lengthscales: &str,
     lengthscale_spread: f64,
     pending_fantasy: &str,
+    output_warping: &str,
     seed: u64,
 ) -> PyResult<OptimizerConfig> {
     let mut config = OptimizerConfig::new(space);
@@ -55,6 +56,7 @@ pub fn config(
     config.fit.lengthscales = lengthscales.parse().map_err(errors::core)?;
     config.fit.lengthscale_spread = lengthscale_spread;
     config.pending_fantasy = pending_fantasy.parse().map_err(errors::core)?;
+    config.output_warping = output_warping.parse().map_err(errors::core)?;
     config.seed = seed;
     config.validate().map_err(errors::core)?;
     Ok(config)
@@ -72,7 +74,10 @@ pub fn config(
 /// paper's GP) or chosen by BIC at every full fit (`"auto"`), fitted by marginal likelihood
 /// (with the Hvarfner et al. 2024 lengthscale prior if `lengthscale_prior=True`). Points asked
 /// and not yet told are pending; the next ask gives them the value `pending_fantasy` says
-/// (`"believer"`, the default, `"liar-worst"` or `"liar-mean"`). The `acquisition` is `"log-ei"` (default), `"ei"`, `"pi"` or
+/// (`"believer"`, the default, `"liar-worst"` or `"liar-mean"`). The model sees the told values
+/// standardized and, with `output_warping="yeo-johnson"` (the default), through the Yeo-Johnson
+/// power transform that makes them look most Gaussian (`"none"`: standardized only, the paper's
+/// model); `predict` maps back to your units. The `acquisition` is `"log-ei"` (default), `"ei"`, `"pi"` or
 /// `"ucb"`, with margin `kappa` (EI, log-EI, PI) or weight `ucb_lambda` (UCB). The first
 /// `initial_points` asks are a quasi-random design (with points pending, until told and pending
 /// points fill it). Everything is seeded by `seed`: the same
@@ -89,7 +94,7 @@ impl PyOptimizer {
         bounds, *, names=None, direction="maximize", kernel="auto", acquisition="log-ei",
         kappa=0.0, ucb_lambda=2.0, initial_points=10, candidates=1024, local_candidates=256,
         polish_starts=4, polish_iterations=20, lengthscale_prior=false, lengthscales="ard",
-        lengthscale_spread=0.5, pending_fantasy="believer", seed=0
+        lengthscale_spread=0.5, pending_fantasy="believer", output_warping="yeo-johnson", seed=0
     ))]
     #[allow(clippy::too_many_arguments)]
     fn new(
@@ -109,6 +114,7 @@ impl PyOptimizer {
         lengthscales: &str,
         lengthscale_spread: f64,
         pending_fantasy: &str,
+        output_warping: &str,
         seed: u64,
     ) -> PyResult<Self> {
         let space = convert::space(bounds, names)?;
@@ -128,6 +134,7 @@ impl PyOptimizer {
             lengthscales,
             lengthscale_spread,
             pending_fantasy,
+            output_warping,
             seed,
         )?;
         Ok(Self { inner: Optimizer::new(config).map_err(errors::core)? })
@@ -255,7 +262,8 @@ impl PyOptimizer {
 
     /// The posterior mean and standard deviation of the objective (your units and sign) at
     /// `points`, an array-like of shape `(m, d)`: two numpy arrays of shape `(m,)`. Needs at
-    /// least one observation.
+    /// least one observation. With an output warping the mean is the posterior median and the
+    /// standard deviation that of the model mapped back to first order.
     fn predict<'py>(
         &mut self,
         py: Python<'py>,
