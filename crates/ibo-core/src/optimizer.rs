@@ -211,13 +211,14 @@ pub struct Observation {
     pub y: f64,
 }
 
-/// What [`Optimizer::recommend`] reports: a told point, the posterior mean of the objective
+/// What [`Optimizer::recommend`] reports: a told point, the model's estimate of the objective
 /// there and the value that was told for it (user units and the objective's sign).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Recommendation {
     /// The point (length `d`, user units).
     pub x: Vec<f64>,
-    /// The posterior mean at `x`.
+    /// The GP's posterior mean at `x`, mapped back to user units: with an [`OutputWarping`]
+    /// this is the objective's posterior median there.
     pub mean: f64,
     /// The value told for `x`.
     pub observed: f64,
@@ -402,14 +403,16 @@ impl Optimizer {
         })
     }
 
-    /// The told point whose posterior mean is best, with that mean: a report for noisy values,
-    /// where the best observation is often a lucky draw and its neighbours' values say so.
-    /// Where the fitted noise is at its floor the posterior mean at a told point is its value,
-    /// and this is [`Optimizer::best`]. On a rough noiseless objective the fit may take part of
-    /// the roughness for noise, and then [`Optimizer::best`] is the better report: on the peer
-    /// suite (`tools/peers`, 10 seeds) this point's median regret was 0.76 times the best
-    /// observation's on Branin with 2 % noise at 60 and 100 evaluations, and 1.8 to 2.4 times on
-    /// noiseless Branin and six-hump camel at 60 to 100. Before the first fit (in the initial
+    /// The told point whose posterior mean is best, with that mean (see
+    /// [`Recommendation::mean`]): a report for noisy values, where the best observation is
+    /// often a lucky draw and its neighbours' values say so. Where the fitted noise is at its
+    /// floor the posterior mean at a told point is its value, and this is [`Optimizer::best`].
+    /// On a rough noiseless objective the fit may take part of the roughness for noise, and then
+    /// [`Optimizer::best`] is the better report. On the peer suite (`tools/peers`, 10 seeds,
+    /// with the default output warping) this point's median regret at 30 / 60 / 100 evaluations
+    /// was 1.15 / 1.02 / 0.98 times the best observation's on Branin with 2 % noise and 1.14 /
+    /// 0.92 / 0.81 on Hartmann-6 with 5 %, but 1.0 / 3.7 / 24 times on noiseless Branin and 1.0
+    /// / 1.4 / 4.3 on six-hump camel. Before the first fit (in the initial
     /// design), or if the model cannot be rebuilt, it is the best observation with its value.
     /// `None` before the first tell.
     pub fn recommend(&mut self) -> Option<Recommendation> {

@@ -553,6 +553,7 @@ fn paper_conditions_keep_their_gp_and_the_strong_baseline_follows_the_library() 
             let library = ibo_core::OptimizerConfig::new(space.clone());
             assert_eq!(c.fit, library.fit);
             assert_eq!(c.kernel_alternatives, library.kernel_alternatives);
+            assert_eq!(c.output_warping, library.output_warping);
         } else {
             assert_eq!(c.kernel, ibo_core::Kernel::Matern32, "{condition:?}");
             assert!(c.kernel_alternatives.is_empty());
@@ -560,7 +561,13 @@ fn paper_conditions_keep_their_gp_and_the_strong_baseline_follows_the_library() 
             assert!(!c.fit.lengthscale_prior);
             assert_eq!(c.fit.noise_variance_bounds, PAPER_NOISE_VARIANCE_BOUNDS);
             assert_eq!((c.polish_starts, c.local_candidates), (0, 0));
+            // The paper's GP standardizes the returns and warps nothing.
+            assert_eq!(c.output_warping, ibo_core::OutputWarping::None, "{condition:?}");
         }
     }
     assert_ne!(FitOptions::default().noise_variance_bounds, PAPER_NOISE_VARIANCE_BOUNDS);
+    assert_ne!(
+        ibo_core::OptimizerConfig::new(space.clone()).output_warping,
+        ibo_core::OutputWarping::None
+    );
 }
