@@ -173,6 +173,10 @@ def test_output_warping_reaches_the_core_and_predictions_come_back_in_your_units
     assert spread > 100, spread
     assert np.all(np.abs(mean - warped.y) <= 1e-3 * spread), np.max(np.abs(mean - warped.y))
     assert np.all(np.isfinite(sd)) and np.all(sd >= 0)
+    # The fitted power is visible: Rosenbrock's few huge values are a bad tail, compressed by a
+    # power above 1; without a warping there is none.
+    assert 1.0 < warped.output_warping_power <= 2.0, warped.output_warping_power
+    assert plain.output_warping_power is None
     with pytest.raises(ValueError, match="unknown output warping 'box-cox'"):
         ibo.Optimizer(bounds, output_warping="box-cox")
 

@@ -443,6 +443,15 @@ impl Optimizer {
         self.hyperparameters.as_ref()
     }
 
+    /// The Yeo-Johnson power that the told values are warped with now (refitted at every tell,
+    /// see [`OutputWarping`]), in `[0, 2]`: 1 is the identity, above 1 the bad values are
+    /// compressed, below 1 the good ones. `None` without a warping, before 3 values are told,
+    /// or while all told values are equal.
+    pub fn output_warping_power(&self) -> Option<f64> {
+        let ys: Vec<f64> = self.observations.iter().map(|o| o.y).collect();
+        OutputMap::fit(&ys, self.config.direction.sign(), self.config.output_warping).power()
+    }
+
     /// Whether the next ask comes from the initial design rather than the GP.
     /// With points pending, the design ends once told and pending points together fill it
     /// (and at least two are told, or all of a smaller design), so that q workers do not

@@ -190,6 +190,11 @@ impl OutputMap {
         map
     }
 
+    /// The fitted Yeo-Johnson power, if the values are warped.
+    pub(crate) fn power(&self) -> Option<f64> {
+        self.warp.map(|(lambda, _, _)| lambda)
+    }
+
     fn standardize(&self, y: f64) -> f64 {
         self.sign * (y - self.offset) / self.scale
     }

@@ -422,6 +422,33 @@ fn a_warped_model_predicts_the_told_values() {
     assert!((lowest - best).abs() <= 1e-3 * spread, "lowest prediction {lowest}, best {best}");
 }
 
+/// The reported warping power is the maximum-likelihood power of the told values, standardized
+/// and oriented so that larger is better (recomputed here from the definition); Rosenbrock's
+/// few huge values are a long tail of bad ones, which a power above 1 compresses. No power is
+/// reported before 3 values or without a warping.
+#[test]
+fn the_warping_power_is_that_of_the_told_values() {
+    let mut opt = Optimizer::new(config("rosenbrock", 2)).unwrap();
+    run(&mut opt, "rosenbrock", 2);
+    assert_eq!(opt.output_warping_power(), None);
+    run(&mut opt, "rosenbrock", 20);
+    let ys: Vec<f64> = opt.observations().iter().map(|o| o.y).collect();
+    let n = ys.len() as f64;
+    let mean = ys.iter().sum::<f64>() / n;
+    let sd = (ys.iter().map(|y| (y - mean).powi(2)).sum::<f64>() / n).sqrt();
+    // Minimization: larger is better after the sign flip.
+    let standardized: Vec<f64> = ys.iter().map(|y| -(y - mean) / sd).collect();
+    let expected = ibo_core::warp::fit_yeo_johnson(&standardized);
+    let power = opt.output_warping_power().expect("20 distinct values are warped");
+    assert!((power - expected).abs() < 1e-6, "reported {power}, from the definition {expected}");
+    assert!(power > 1.0 && power <= 2.0, "power {power}");
+    let mut plain = config("rosenbrock", 2);
+    plain.output_warping = ibo_core::OutputWarping::None;
+    let mut plain = Optimizer::new(plain).unwrap();
+    run(&mut plain, "rosenbrock", 20);
+    assert_eq!(plain.output_warping_power(), None);
+}
+
 /// A state saved before the output warping existed (no `output_warping` field) loads with
 /// none, so a resumed run goes on with the model it started with; a saved warping survives.
 #[test]

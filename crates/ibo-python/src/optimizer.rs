@@ -250,6 +250,15 @@ impl PyOptimizer {
         self.inner.in_initial_design()
     }
 
+    /// The Yeo-Johnson power (a float in `[0, 2]`) that the told values are warped with now,
+    /// refitted at every tell: 1 is the identity, above 1 the bad values are compressed, below 1
+    /// the good ones. `None` with `output_warping="none"`, before 3 values are told, or while
+    /// all told values are equal.
+    #[getter]
+    fn output_warping_power(&self) -> Option<f64> {
+        self.inner.output_warping_power()
+    }
+
     /// The fitted hyperparameters as a dict (`lengthscales` in unit-cube units, one per
     /// parameter; `signal_variance` and `noise_variance` in standardized units), or `None`
     /// before the first fit.
