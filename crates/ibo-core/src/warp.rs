@@ -109,28 +109,43 @@ fn yeo_johnson_inverse_slope(lambda: f64, z: f64) -> f64 {
 }
 
 /// Mean and population variance.
-fn moments(values: impl Iterator<Item = f64> + Clone) -> (f64, f64) {
-    let n = values.clone().count() as f64;
-    let mean = values.clone().sum::<f64>() / n;
-    let var = values.map(|v| (v - mean).powi(2)).sum::<f64>() / n;
+fn moments(values: &[f64]) -> (f64, f64) {
+    let n = values.len() as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
     (mean, var)
+}
+
+/// `psi(lambda, t)` of every value.
+fn transformed(lambda: f64, values: &[f64]) -> Vec<f64> {
+    values.iter().map(|&t| yeo_johnson(lambda, t)).collect()
+}
+
+/// The sum of `log |d psi / d t| / (lambda - 1)` over the values, which does not depend on
+/// `lambda`.
+fn log_jacobian(values: &[f64]) -> f64 {
+    values.iter().map(|&t| t.signum() * t.abs().ln_1p()).sum()
+}
+
+/// [`yeo_johnson_log_likelihood`] with the values' [`log_jacobian`] given.
+fn log_likelihood_with(lambda: f64, values: &[f64], jacobian: f64) -> f64 {
+    let (_, var) = moments(&transformed(lambda, values));
+    -0.5 * values.len() as f64 * var.ln() + (lambda - 1.0) * jacobian
 }
 
 /// The profile log-likelihood of `lambda` (Yeo and Johnson 2000, section 3): the normal
 /// log-likelihood of the transformed values at their own mean and variance plus the log
 /// Jacobian of the transform, constants dropped.
 pub fn yeo_johnson_log_likelihood(lambda: f64, values: &[f64]) -> f64 {
-    let n = values.len() as f64;
-    let (_, var) = moments(values.iter().map(|&t| yeo_johnson(lambda, t)));
-    let jacobian: f64 = values.iter().map(|&t| t.signum() * t.abs().ln_1p()).sum();
-    -0.5 * n * var.ln() + (lambda - 1.0) * jacobian
+    log_likelihood_with(lambda, values, log_jacobian(values))
 }
 
 /// The `lambda` in `[0, 2]` that maximizes [`yeo_johnson_log_likelihood`], by golden-section
 /// search (to 1e-9). The likelihood is unimodal in `lambda` for the data seen here; where it is
 /// not, this finds a local maximum, which is still a valid transform.
 pub fn fit_yeo_johnson(values: &[f64]) -> f64 {
-    let f = |l: f64| yeo_johnson_log_likelihood(l, values);
+    let jacobian = log_jacobian(values);
+    let f = |l: f64| log_likelihood_with(l, values, jacobian);
     let ratio = (5f64.sqrt() - 1.0) / 2.0;
     let (mut a, mut b) = LAMBDA_RANGE;
     let mut c = b - ratio * (b - a);
@@ -181,7 +196,7 @@ impl OutputMap {
             let standardized: Vec<f64> = values.iter().map(|&y| map.standardize(y)).collect();
             if standardized.iter().any(|t| t.abs() > 1e-12) {
                 let lambda = fit_yeo_johnson(&standardized);
-                let (shift, var) = moments(standardized.iter().map(|&t| yeo_johnson(lambda, t)));
+                let (shift, var) = moments(&transformed(lambda, &standardized));
                 if var > 0.0 && var.is_finite() {
                     map.warp = Some((lambda, shift, var.sqrt()));
                 }
@@ -324,7 +339,7 @@ mod tests {
         let (lambda, _, _) = map.warp.expect("warped");
         assert!(lambda > 1.0 && lambda <= 2.0, "lambda {lambda}");
         let targets: Vec<f64> = values.iter().map(|&y| map.target(y)).collect();
-        let (mean, var) = moments(targets.iter().copied());
+        let (mean, var) = moments(&targets);
         assert!(mean.abs() < 1e-12 && (var - 1.0).abs() < 1e-12, "mean {mean}, var {var}");
         for (&y, &g) in values.iter().zip(&targets) {
             assert!(
