@@ -34,6 +34,7 @@ class Optimizer:
         lengthscale_spread: float = 0.5,
         pending_fantasy: str = "believer",
         output_warping: str = "yeo-johnson",
+        prior_mean: str = "alternating",
         seed: int = 0,
     ) -> None: ...
     def ask(self) -> npt.NDArray[np.float64]: ...

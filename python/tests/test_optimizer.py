@@ -181,6 +181,29 @@ def test_output_warping_reaches_the_core_and_predictions_come_back_in_your_units
         ibo.Optimizer(bounds, output_warping="box-cox")
 
 
+def test_prior_mean_reaches_the_core():
+    bounds = [(-2.0, 2.0)] * 2
+    assert ibo.Optimizer(bounds).config["fit"]["prior_mean"] == "alternating"
+
+    def sphere(x):
+        return float(np.sum((np.asarray(x) - 0.5) ** 2))
+    asks = {}
+    for mean in ("zero", "constant", "alternating"):
+        opt = ibo.Optimizer(bounds, direction="minimize", prior_mean=mean, seed=4)
+        assert opt.config["fit"]["prior_mean"] == mean
+        for _ in range(14):
+            x = opt.ask()
+            opt.tell(x, sphere(x))
+        asks[mean] = opt.X
+        # The state keeps the mean.
+        assert ibo.Optimizer.from_state(opt.state()).config["fit"]["prior_mean"] == mean
+    # The design is the same; the model's asks are not.
+    assert np.array_equal(asks["zero"][:10], asks["constant"][:10])
+    assert not np.array_equal(asks["zero"], asks["constant"])
+    with pytest.raises(ValueError, match="unknown prior mean 'linear'"):
+        ibo.Optimizer(bounds, prior_mean="linear")
+
+
 def test_empty_optimizer():
     opt = ibo.Optimizer([(0.0, 1.0)])
     assert opt.best is None and len(opt) == 0

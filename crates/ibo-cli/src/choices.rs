@@ -146,6 +146,28 @@ impl From<OutputWarpingArg> for ibo_core::OutputWarping {
     }
 }
 
+/// `--prior-mean`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum PriorMeanArg {
+    /// A constant fitted by marginal likelihood, every other ask under the zero mean (the
+    /// default).
+    Alternating,
+    /// A constant fitted by marginal likelihood.
+    Constant,
+    /// Zero on the standardized returns (the paper's GP).
+    Zero,
+}
+
+impl From<PriorMeanArg> for ibo_core::PriorMean {
+    fn from(arg: PriorMeanArg) -> Self {
+        match arg {
+            PriorMeanArg::Alternating => Self::Alternating,
+            PriorMeanArg::Constant => Self::Constant,
+            PriorMeanArg::Zero => Self::Zero,
+        }
+    }
+}
+
 /// `--acquisition`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum AcquisitionArg {

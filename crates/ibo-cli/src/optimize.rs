@@ -9,6 +9,7 @@
 use crate::args::{positive_seconds, MetricArgs, Ros2EnvArgs};
 use crate::choices::{
     AcquisitionArg, Choice, DmArg, EnvArg, KernelArg, LengthscalesArg, ModeArg, OutputWarpingArg,
+    PriorMeanArg,
 };
 use crate::progress::Progress;
 use anyhow::{bail, Context, Result};
@@ -94,6 +95,11 @@ pub struct OptimizeArgs {
     /// transform (yeo-johnson), or standardization only (none, the paper's GP).
     #[arg(long, default_value = "yeo-johnson", value_parser = Choice::<OutputWarpingArg>::new("output-warping"))]
     pub output_warping: OutputWarpingArg,
+    /// The GP's prior mean: a constant fitted by marginal likelihood with every other ask made
+    /// under the zero mean (alternating), the constant alone (constant), or zero on the
+    /// standardized returns (zero, the paper's GP).
+    #[arg(long, default_value = "alternating", value_parser = Choice::<PriorMeanArg>::new("prior-mean"))]
+    pub prior_mean: PriorMeanArg,
     /// Candidates per ask.
     #[arg(long, default_value_t = 1024)]
     pub candidates: usize,
@@ -294,6 +300,7 @@ fn setup(args: &OptimizeArgs) -> Result<Setup> {
     args.kernel.apply(&mut config);
     config.fit.lengthscales = args.lengthscales.into();
     config.output_warping = args.output_warping.into();
+    config.fit.prior_mean = args.prior_mean.into();
     config.acquisition = args.acquisition.build(args.kappa, args.lambda)?;
     config.initial_points = args.init;
     config.candidates = args.candidates;

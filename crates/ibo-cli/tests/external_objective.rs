@@ -61,6 +61,33 @@ fn bad_arguments_are_refused() {
     fails_with(&["optimize", "--objective-cmd", "true"], "--bounds");
     fails_with(&["optimize", "--function", "branin", "--kernel", "cosine"], "unknown kernel");
     fails_with(&["optimize", "--function", "branin", "--acquisition", "ts"], "unknown acquisition");
+    fails_with(&["optimize", "--function", "branin", "--prior-mean", "linear"], "--prior-mean");
+}
+
+/// Each prior mean runs, and the paper's (zero) asks other points than the default once the
+/// GP takes over: the flag reaches the optimizer.
+#[test]
+fn the_prior_mean_flag_reaches_the_optimizer() {
+    let points = |mean: &str| -> Vec<serde_json::Value> {
+        let out = ibo()
+            .args(["optimize", "--function", "branin", "--budget", "14", "--init", "6"])
+            .args(["--seed", "2", "--json", "--prior-mean", mean])
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{mean}: {}", String::from_utf8_lossy(&out.stderr));
+        String::from_utf8(out.stdout)
+            .unwrap()
+            .lines()
+            .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap())
+            .filter_map(|v| v.get("x").cloned())
+            .collect()
+    };
+    let (zero, default) = (points("zero"), points("alternating"));
+    let constant = points("constant");
+    assert_eq!(zero.len(), 14);
+    assert_eq!(zero[..6], default[..6], "the design does not depend on the mean");
+    assert_ne!(zero, default);
+    assert_ne!(zero, constant);
 }
 
 /// An objective that dies after its first answer stops the run with a clear message.

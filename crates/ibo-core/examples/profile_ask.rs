@@ -1,7 +1,7 @@
 //! Where the time of one ask goes: marginal-likelihood evaluations, a fit, and batch
 //! prediction. `cargo run --release -p ibo-core --example profile_ask -- 500 15`
 use ibo_core::fit::{fit_hyperparameters, FitOptions, FitStart};
-use ibo_core::gp::{log_marginal_likelihood_with_gradient, GaussianProcess};
+use ibo_core::gp::{log_marginal_likelihood_with_gradient, GaussianProcess, PriorMean};
 use ibo_core::{Kernel, Rng};
 use std::time::Instant;
 
@@ -17,7 +17,8 @@ fn main() {
     let t = Instant::now();
     let reps = 10;
     for _ in 0..reps {
-        log_marginal_likelihood_with_gradient(Kernel::Matern32, &h, &x, &y, d).unwrap();
+        log_marginal_likelihood_with_gradient(Kernel::Matern32, &h, &x, &y, d, PriorMean::Zero)
+            .unwrap();
     }
     println!("lml+grad: {:.2} ms", t.elapsed().as_secs_f64() * 1e3 / reps as f64);
     let k = ibo_core::gp::training_covariance(Kernel::Matern32, &h, &x, d);

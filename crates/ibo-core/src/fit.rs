@@ -2,7 +2,7 @@
 //! dimension-scaled log-normal prior on the lengthscales) with L-BFGS in log space.
 
 use crate::error::{invalid, Result};
-use crate::gp::marginal_likelihood_terms;
+use crate::gp::{marginal_likelihood_terms, PriorMean};
 use crate::kernel::{Hyperparameters, Kernel};
 use crate::lbfgs::{minimize, LbfgsOptions};
 use crate::linalg::Cholesky;
@@ -95,6 +95,11 @@ pub struct FitOptions {
     /// lengthscale).
     #[serde(default)]
     pub lengthscale_spread: f64,
+    /// The GP's prior mean (see [`PriorMean`]); a constant mean's estimate is profiled out of
+    /// the marginal likelihood. The default is [`PriorMean::Alternating`]; states saved before
+    /// this setting load with [`PriorMean::Zero`], and behave as before.
+    #[serde(default)]
+    pub prior_mean: PriorMean,
 }
 
 /// The default [`FitOptions::lengthscale_spread`]: ARD lengthscales within a factor of about
@@ -124,6 +129,7 @@ impl Default for FitOptions {
             lengthscale_prior: false,
             lengthscales: Lengthscales::Ard,
             lengthscale_spread: DEFAULT_LENGTHSCALE_SPREAD,
+            prior_mean: PriorMean::Alternating,
         }
     }
 }
@@ -341,7 +347,8 @@ fn fit_kind(
     let objective = |theta: &[f64]| -> Option<(f64, Vec<f64>)> {
         let hyper = Hyperparameters::from_log(&expand(theta));
         let (lml, full_grad, cholesky) =
-            marginal_likelihood_terms(kernel, &hyper, inputs, targets, dim).ok()?;
+            marginal_likelihood_terms(kernel, &hyper, inputs, targets, dim, options.prior_mean)
+                .ok()?;
         let mut grad = if isotropic {
             let mut g = vec![full_grad[..dim].iter().sum::<f64>()];
             g.extend_from_slice(&full_grad[dim..]);
@@ -407,7 +414,17 @@ fn fit_kind(
     let cholesky = match lowest.into_inner() {
         Some((_, t, c)) if t == theta => c,
         // Not reached while the minimizer returns its lowest point; refactor to be safe.
-        _ => marginal_likelihood_terms(kernel, &hyperparameters, inputs, targets, dim)?.2,
+        _ => {
+            marginal_likelihood_terms(
+                kernel,
+                &hyperparameters,
+                inputs,
+                targets,
+                dim,
+                options.prior_mean,
+            )?
+            .2
+        }
     };
     Ok(Fit {
         hyperparameters,

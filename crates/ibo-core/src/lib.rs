@@ -33,6 +33,7 @@ pub mod workers;
 pub use acquisition::Acquisition;
 pub use error::{Error, Result};
 pub use fit::Lengthscales;
+pub use gp::PriorMean;
 pub use kernel::{Hyperparameters, Kernel};
 pub use objective::{
     evaluation_seed, Completion, ConcurrentObjective, EvalContext, InOrder, Objective,

@@ -9,7 +9,7 @@
 use crate::acquisition::{Acquisition, MIN_STD};
 use crate::error::{invalid, Error, Result};
 use crate::fit::{fit_hyperparameters, FitOptions, FitStart};
-use crate::gp::GaussianProcess;
+use crate::gp::{GaussianProcess, PriorMean};
 use crate::kernel::{Hyperparameters, Kernel};
 use crate::lbfgs::{minimize, LbfgsOptions};
 use crate::rng::Rng;
@@ -549,14 +549,30 @@ impl Optimizer {
                 targets,
                 self.config.space.dim(),
                 fit.cholesky,
-            )?;
+            )?
+            .with_prior_mean(self.config.fit.prior_mean);
             (Model { gp, n, map }, fit.hyperparameters, true)
         };
-        let unit = if self.pending.is_empty() {
-            self.maximize_acquisition(&model, sampler, &mut rng)
+        let fantasized;
+        let chooser = if self.pending.is_empty() {
+            &model
         } else {
-            let fantasized = self.with_fantasies(&model);
-            self.maximize_acquisition(&fantasized, sampler, &mut rng)
+            fantasized = self.with_fantasies(&model);
+            &fantasized
+        };
+        // PriorMean::Alternating: every other ask (counting the pending ones, so that a batch
+        // alternates too) is chosen with the zero mean, at the same hyperparameters.
+        let explore = self.config.fit.prior_mean == PriorMean::Alternating
+            && (n + self.pending.len()) % 2 == 1;
+        let unit = if explore {
+            let zero = Model {
+                gp: chooser.gp.clone().with_prior_mean(PriorMean::Zero),
+                n: chooser.n,
+                map: chooser.map.clone(),
+            };
+            self.maximize_acquisition(&zero, sampler, &mut rng)
+        } else {
+            self.maximize_acquisition(chooser, sampler, &mut rng)
         };
         // Commit.
         self.rng = rng;
@@ -750,7 +766,8 @@ impl Optimizer {
             self.hyperparameters.clone().unwrap_or_else(|| self.config.fit.default_start(dim));
         let base = self.factored_at.min(n).max(1);
         let (inputs, _, _) = self.training_data(base);
-        let mut gp = GaussianProcess::new(self.kernel(), hyper, inputs, vec![0.0; base], dim)?;
+        let mut gp = GaussianProcess::new(self.kernel(), hyper, inputs, vec![0.0; base], dim)?
+            .with_prior_mean(self.config.fit.prior_mean);
         for o in &self.observations[base..n] {
             gp.add(&self.config.space.to_unit(&o.x), 0.0)?;
         }

@@ -4,7 +4,7 @@
 
 use ibo_core::acquisition::Acquisition;
 use ibo_core::gp::{log_marginal_likelihood_with_gradient, GaussianProcess};
-use ibo_core::{Hyperparameters, Kernel, Rng};
+use ibo_core::{Hyperparameters, Kernel, PriorMean, Rng};
 use proptest::prelude::*;
 
 const KERNELS: [Kernel; 4] =
@@ -24,14 +24,18 @@ proptest! {
     fn lml_gradient_matches_finite_differences(
         seed in 0u64..1000, kernel in 0usize..4, dim in 1usize..4, n in 3usize..15,
         log_l in prop::collection::vec(-1.5f64..1.0, 3), log_s2 in -1.0f64..1.0, log_noise in -6.0f64..-1.0,
+        constant in any::<bool>(),
     ) {
+        // With the constant prior mean the likelihood is profiled over the mean, and the
+        // analytic gradient (the fixed-mean one at the estimate) must still be the derivative.
         let kernel = KERNELS[kernel];
+        let prior_mean = if constant { PriorMean::Constant } else { PriorMean::Zero };
         let (x, y) = data(seed, n, dim);
         let mut theta: Vec<f64> = log_l[..dim].to_vec();
         theta.push(log_s2);
         theta.push(log_noise);
         let eval = |t: &[f64]| {
-            log_marginal_likelihood_with_gradient(kernel, &Hyperparameters::from_log(t), &x, &y, dim).unwrap()
+            log_marginal_likelihood_with_gradient(kernel, &Hyperparameters::from_log(t), &x, &y, dim, prior_mean).unwrap()
         };
         let (_, grad) = eval(&theta);
         for p in 0..theta.len() {
@@ -48,13 +52,14 @@ proptest! {
     #[test]
     fn posterior_gradients_match_finite_differences(
         seed in 0u64..1000, kernel in 1usize..4, dim in 1usize..4, n in 2usize..12,
-        point in prop::collection::vec(0.05f64..0.95, 3),
+        point in prop::collection::vec(0.05f64..0.95, 3), constant in any::<bool>(),
     ) {
         // Matern 1/2 is not differentiable at the training points; the others are smooth.
         let kernel = KERNELS[kernel];
         let (x, y) = data(seed, n, dim);
         let hyper = Hyperparameters { lengthscales: vec![0.4; dim], signal_variance: 1.3, noise_variance: 1e-3 };
-        let gp = GaussianProcess::new(kernel, hyper, x, y, dim).unwrap();
+        let prior_mean = if constant { PriorMean::Constant } else { PriorMean::Zero };
+        let gp = GaussianProcess::new(kernel, hyper, x, y, dim).unwrap().with_prior_mean(prior_mean);
         let u = &point[..dim];
         let p = gp.predict_with_gradient(u);
         let (m0, v0) = gp.predict(u);

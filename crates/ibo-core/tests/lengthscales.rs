@@ -45,13 +45,21 @@ fn ratio(h: &Hyperparameters) -> f64 {
 fn an_isotropic_fit_is_a_stationary_point_of_the_ard_likelihood_on_the_diagonal() {
     let dim = 3;
     let (x, y) = data(1, 25, dim, |u| (4.0 * u[0]).sin() + (2.0 * u[1]).cos() + u[2]);
-    let h = fit(&plain(Lengthscales::Isotropic, 0.0), &x, &y, dim);
+    let options = plain(Lengthscales::Isotropic, 0.0);
+    let h = fit(&options, &x, &y, dim);
     assert!(shared(&h), "{h:?}");
     // With one shared log lengthscale t, d lml / dt is the sum of the per-dimension
     // derivatives of the ARD likelihood (chain rule); at the fitted optimum it vanishes, as do
     // the variance derivatives (unless at a bound: the noise floor).
-    let (_, grad) =
-        log_marginal_likelihood_with_gradient(Kernel::Matern32, &h, &x, &y, dim).unwrap();
+    let (_, grad) = log_marginal_likelihood_with_gradient(
+        Kernel::Matern32,
+        &h,
+        &x,
+        &y,
+        dim,
+        options.prior_mean,
+    )
+    .unwrap();
     let shared: f64 = grad[..dim].iter().sum();
     assert!(shared.abs() < 1e-2, "d lml / d log l = {shared} at {h:?}");
     assert!(grad[dim].abs() < 1e-2, "d lml / d log s2 = {} at {h:?}", grad[dim]);

@@ -1,7 +1,7 @@
 //! The ask/tell optimizer end to end on benchmark functions, its persistence, and bad input.
 
 use ibo_core::functions::by_name;
-use ibo_core::{Direction, Error, Optimizer, OptimizerConfig, Space};
+use ibo_core::{Direction, Error, Optimizer, OptimizerConfig, PriorMean, Space};
 
 fn config(function: &str, seed: u64) -> OptimizerConfig {
     let f = by_name(function, None).unwrap();
@@ -463,4 +463,60 @@ fn states_keep_their_output_warping() {
     old["config"].as_object_mut().unwrap().remove("output_warping");
     let old: Optimizer = serde_json::from_value(old).unwrap();
     assert_eq!(old.config().output_warping, ibo_core::OutputWarping::None);
+}
+
+/// The alternating prior mean asks as the constant mean does at an even count of told and
+/// pending points and as the zero mean does (same hyperparameters) at an odd one; in a batch
+/// the pending points count, so a batch of two has one ask of each. States saved before the
+/// setting load with the zero mean; a saved mean survives.
+#[test]
+fn the_alternating_mean_takes_turns_and_states_keep_their_mean() {
+    let with = |mean: PriorMean| {
+        let mut c = config("hartmann6", 7);
+        c.fit.prior_mean = mean;
+        c
+    };
+    assert_eq!(
+        OptimizerConfig::new(with(PriorMean::Zero).space).fit.prior_mean,
+        PriorMean::Alternating
+    );
+    let mut alternating = Optimizer::new(with(PriorMean::Alternating)).unwrap();
+    run(&mut alternating, "hartmann6", 14);
+    let f = by_name("hartmann6", None).unwrap();
+    for n in [14, 15] {
+        // The same history under each mean: replayed from the alternating run's observations.
+        let replay = |mean: PriorMean| {
+            let mut state = serde_json::to_value(&alternating).unwrap();
+            state["config"]["fit"]["prior_mean"] = serde_json::to_value(mean).unwrap();
+            let opt: Optimizer = serde_json::from_value(state).unwrap();
+            opt
+        };
+        let (mut a, mut c) = (replay(PriorMean::Alternating), replay(PriorMean::Constant));
+        let (xa, xc) = (a.ask().unwrap(), c.ask().unwrap());
+        if n % 2 == 0 {
+            assert_eq!(xa, xc, "n = {n}: the constant mean's ask");
+        } else {
+            assert_ne!(xa, xc, "n = {n}: the zero mean's ask, not the constant one's");
+        }
+        let x = alternating.ask().unwrap();
+        alternating.tell(&x, f.value(&x)).unwrap();
+    }
+    // A batch of two at an even count: the first point is the constant mean's.
+    let mut c = {
+        let mut state = serde_json::to_value(&alternating).unwrap();
+        state["config"]["fit"]["prior_mean"] = serde_json::to_value(PriorMean::Constant).unwrap();
+        serde_json::from_value::<Optimizer>(state).unwrap()
+    };
+    assert_eq!(alternating.observations().len() % 2, 0);
+    let batch = alternating.ask_batch(2).unwrap();
+    let pair = c.ask_batch(2).unwrap();
+    assert_eq!(batch[0], pair[0]);
+    assert_ne!(batch[1], pair[1]);
+
+    let saved = serde_json::to_value(&alternating).unwrap();
+    assert_eq!(saved["config"]["fit"]["prior_mean"], "alternating");
+    let mut old = saved;
+    old["config"]["fit"].as_object_mut().unwrap().remove("prior_mean");
+    let old: Optimizer = serde_json::from_value(old).unwrap();
+    assert_eq!(old.config().fit.prior_mean, PriorMean::Zero);
 }

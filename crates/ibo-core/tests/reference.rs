@@ -11,7 +11,7 @@ use ibo_core::acquisition::{
 };
 use ibo_core::gp::{log_marginal_likelihood_with_gradient, training_covariance, GaussianProcess};
 use ibo_core::kernel::cross_covariance;
-use ibo_core::{Hyperparameters, Kernel};
+use ibo_core::{Hyperparameters, Kernel, PriorMean};
 use serde_json::Value;
 
 fn load(name: &str) -> Value {
@@ -129,7 +129,12 @@ fn posterior_and_marginal_likelihood_match_scikit_learn() {
 fn marginal_likelihood_gradient_matches_scikit_learn() {
     for c in cases() {
         let (lml, grad) = log_marginal_likelihood_with_gradient(
-            c.kernel, &c.hyper, &c.x_train, &c.y_train, c.dim,
+            c.kernel,
+            &c.hyper,
+            &c.x_train,
+            &c.y_train,
+            c.dim,
+            PriorMean::Zero,
         )
         .unwrap();
         assert!(close(lml, c.raw["log_marginal_likelihood"].as_f64().unwrap(), 1e-10));

@@ -320,6 +320,8 @@ pub fn optimizer_config(
     config.fit.lengthscales = ibo_core::fit::Lengthscales::Isotropic;
     config.fit.lengthscale_prior = false;
     config.output_warping = ibo_core::OutputWarping::None;
+    // The paper's eqs. 3-4: a zero prior mean on the standardized returns.
+    config.fit.prior_mean = ibo_core::PriorMean::Zero;
     // The noise floor these conditions were calibrated and run with (docs/results/calibration),
     // from before the library's default moved (issue 11); the paper names none.
     config.fit.noise_variance_bounds = PAPER_NOISE_VARIANCE_BOUNDS;

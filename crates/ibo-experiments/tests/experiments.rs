@@ -563,6 +563,7 @@ fn paper_conditions_keep_their_gp_and_the_strong_baseline_follows_the_library() 
             assert_eq!((c.polish_starts, c.local_candidates), (0, 0));
             // The paper's GP standardizes the returns and warps nothing.
             assert_eq!(c.output_warping, ibo_core::OutputWarping::None, "{condition:?}");
+            assert_eq!(c.fit.prior_mean, ibo_core::PriorMean::Zero, "{condition:?}");
         }
     }
     assert_ne!(FitOptions::default().noise_variance_bounds, PAPER_NOISE_VARIANCE_BOUNDS);

@@ -31,6 +31,7 @@ pub fn config(
     lengthscale_spread: f64,
     pending_fantasy: &str,
     output_warping: &str,
+    prior_mean: &str,
     seed: u64,
 ) -> PyResult<OptimizerConfig> {
     let mut config = OptimizerConfig::new(space);
@@ -57,6 +58,7 @@ pub fn config(
     config.fit.lengthscale_spread = lengthscale_spread;
     config.pending_fantasy = pending_fantasy.parse().map_err(errors::core)?;
     config.output_warping = output_warping.parse().map_err(errors::core)?;
+    config.fit.prior_mean = prior_mean.parse().map_err(errors::core)?;
     config.seed = seed;
     config.validate().map_err(errors::core)?;
     Ok(config)
@@ -77,7 +79,9 @@ pub fn config(
 /// (`"believer"`, the default, `"liar-worst"` or `"liar-mean"`). The model sees the told values
 /// standardized and, with `output_warping="yeo-johnson"` (the default), through the Yeo-Johnson
 /// power transform that makes them look most Gaussian (`"none"`: standardized only, the paper's
-/// model); `predict` maps back to your units. The `acquisition` is `"log-ei"` (default), `"ei"`, `"pi"` or
+/// model); `predict` maps back to your units. The GP's `prior_mean` is `"alternating"` (the
+/// default: a constant fitted by marginal likelihood, with every other ask chosen under the zero
+/// mean instead), `"constant"` or `"zero"` (the paper's). The `acquisition` is `"log-ei"` (default), `"ei"`, `"pi"` or
 /// `"ucb"`, with margin `kappa` (EI, log-EI, PI) or weight `ucb_lambda` (UCB). The first
 /// `initial_points` asks are a quasi-random design (with points pending, until told and pending
 /// points fill it). Everything is seeded by `seed`: the same
@@ -94,7 +98,8 @@ impl PyOptimizer {
         bounds, *, names=None, direction="maximize", kernel="auto", acquisition="log-ei",
         kappa=0.0, ucb_lambda=2.0, initial_points=10, candidates=1024, local_candidates=256,
         polish_starts=4, polish_iterations=20, lengthscale_prior=false, lengthscales="ard",
-        lengthscale_spread=0.5, pending_fantasy="believer", output_warping="yeo-johnson", seed=0
+        lengthscale_spread=0.5, pending_fantasy="believer", output_warping="yeo-johnson",
+        prior_mean="alternating", seed=0
     ))]
     #[allow(clippy::too_many_arguments)]
     fn new(
@@ -115,6 +120,7 @@ impl PyOptimizer {
         lengthscale_spread: f64,
         pending_fantasy: &str,
         output_warping: &str,
+        prior_mean: &str,
         seed: u64,
     ) -> PyResult<Self> {
         let space = convert::space(bounds, names)?;
@@ -135,6 +141,7 @@ impl PyOptimizer {
             lengthscale_spread,
             pending_fantasy,
             output_warping,
+            prior_mean,
             seed,
         )?;
         Ok(Self { inner: Optimizer::new(config).map_err(errors::core)? })
