@@ -11,7 +11,8 @@ evaluation the record keeps the point the tool recommends and its noiseless valu
 - BoTorch: the best observed point (its tutorials' recommendation).
 Each tool runs at its documented defaults:
 - ibo 0.1 `ibo.Optimizer` (log-EI, Matern 3/2 or 5/2 by BIC, ARD with pooled lengthscales, no
-  lengthscale prior, noise floor 1e-10, Yeo-Johnson output warping, 1024 + 256 candidates,
+  lengthscale prior, noise floor 1e-10, Yeo-Johnson output warping, a fitted constant prior mean
+  with every other ask under the zero mean, 1024 + 256 candidates,
   4 polished);
 - bayes_opt 3.4.0 `BayesianOptimization` (its default acquisition), `suggest`/`register`;
 - Optuna `GPSampler(seed, n_startup_trials=10)` with the design enqueued, greenlet installed;
