@@ -195,11 +195,15 @@ def test_prior_mean_reaches_the_core():
             x = opt.ask()
             opt.tell(x, sphere(x))
         asks[mean] = opt.X
+        # The level far from the data, in your units: the prediction far outside the box.
+        far, _ = opt.predict([[60.0, -60.0]])
+        assert opt.prior_mean_value == pytest.approx(float(far[0]), rel=1e-6, abs=1e-9)
         # The state keeps the mean.
         assert ibo.Optimizer.from_state(opt.state()).config["fit"]["prior_mean"] == mean
     # The design is the same; the model's asks are not.
     assert np.array_equal(asks["zero"][:10], asks["constant"][:10])
     assert not np.array_equal(asks["zero"], asks["constant"])
+    assert ibo.Optimizer(bounds).prior_mean_value is None  # no fit yet
     with pytest.raises(ValueError, match="unknown prior mean 'linear'"):
         ibo.Optimizer(bounds, prior_mean="linear")
 

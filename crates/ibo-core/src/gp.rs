@@ -41,7 +41,7 @@ pub enum PriorMean {
 
 impl PriorMean {
     /// Names accepted by `FromStr`.
-    pub const NAMES: &'static str = "zero, constant, alternating";
+    pub const NAMES: &'static str = "alternating, constant, zero";
 
     /// The name `FromStr` accepts.
     pub fn name(self) -> &'static str {
@@ -599,7 +599,7 @@ mod tests {
             assert_eq!(m.name().parse::<PriorMean>().unwrap(), m);
         }
         let err = "linear".parse::<PriorMean>().unwrap_err().to_string();
-        assert!(err.contains("zero, constant, alternating"), "{err}");
+        assert!(err.contains("alternating, constant, zero"), "{err}");
     }
 
     /// The coordinate-major distances (kept up to date by `add`) give bit for bit the

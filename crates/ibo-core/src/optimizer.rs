@@ -438,6 +438,24 @@ impl Optimizer {
         Some(Recommendation { x: o.x.clone(), mean, observed: o.y })
     }
 
+    /// The model's prior mean in the user's units: the level its posterior mean reverts to far
+    /// from the data. With [`PriorMean::Constant`] and [`PriorMean::Alternating`] it is the
+    /// fitted constant, with [`PriorMean::Zero`] the zero of the standardized (and warped)
+    /// values, about the average of the told values. Under `Alternating` every other ask is
+    /// chosen as if it were the latter. `None` before the first fit (in the initial design) or
+    /// if the model cannot be rebuilt.
+    pub fn prior_mean_value(&mut self) -> Option<f64> {
+        self.hyperparameters.as_ref()?;
+        let n = self.observations.len();
+        let model = match self.model.take() {
+            Some(m) if m.n == n => m,
+            _ => self.rebuild_model().ok()?,
+        };
+        let value = model.map.value(model.gp.mean());
+        self.model = Some(model);
+        Some(value)
+    }
+
     /// The hyperparameters of the last fit (standardized units), if any.
     pub fn hyperparameters(&self) -> Option<&Hyperparameters> {
         self.hyperparameters.as_ref()

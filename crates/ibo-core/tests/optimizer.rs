@@ -520,3 +520,39 @@ fn the_alternating_mean_takes_turns_and_states_keep_their_mean() {
     let old: Optimizer = serde_json::from_value(old).unwrap();
     assert_eq!(old.config().fit.prior_mean, PriorMean::Zero);
 }
+
+/// `prior_mean_value` is what the predictions revert to far from the data, in the user's
+/// units: under the zero mean without a warping it is the average of the told values
+/// (standardization's zero), under the fitted constant the prediction at a point far outside
+/// the box; none in the initial design.
+#[test]
+fn the_prior_mean_value_is_what_predictions_revert_to() {
+    for mean in [PriorMean::Zero, PriorMean::Constant, PriorMean::Alternating] {
+        for warping in [ibo_core::OutputWarping::None, ibo_core::OutputWarping::YeoJohnson] {
+            let mut c = config("hartmann6", 3);
+            c.fit.prior_mean = mean;
+            c.output_warping = warping;
+            let mut opt = Optimizer::new(c).unwrap();
+            run(&mut opt, "hartmann6", 5);
+            assert_eq!(opt.prior_mean_value(), None, "{mean:?}: in the initial design");
+            run(&mut opt, "hartmann6", 15);
+            let value = opt.prior_mean_value().unwrap();
+            let far = opt.predict(&[vec![40.0; 6]]).unwrap()[0].0;
+            assert!(
+                (value - far).abs() < 1e-6 * (1.0 + far.abs()),
+                "{mean:?} {warping:?}: {value} vs {far}"
+            );
+            let ys: Vec<f64> = opt.observations().iter().map(|o| o.y).collect();
+            let average = ys.iter().sum::<f64>() / ys.len() as f64;
+            if mean == PriorMean::Zero && warping == ibo_core::OutputWarping::None {
+                assert!((value - average).abs() < 1e-9, "{value} vs the average {average}");
+            }
+            if mean != PriorMean::Zero {
+                assert!(
+                    (value - average).abs() > 1e-6,
+                    "{mean:?}: the constant is fitted, not the average"
+                );
+            }
+        }
+    }
+}

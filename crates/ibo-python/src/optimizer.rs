@@ -79,9 +79,12 @@ pub fn config(
 /// (`"believer"`, the default, `"liar-worst"` or `"liar-mean"`). The model sees the told values
 /// standardized and, with `output_warping="yeo-johnson"` (the default), through the Yeo-Johnson
 /// power transform that makes them look most Gaussian (`"none"`: standardized only, the paper's
-/// model); `predict` maps back to your units. The GP's `prior_mean` is `"alternating"` (the
-/// default: a constant fitted by marginal likelihood, with every other ask chosen under the zero
-/// mean instead), `"constant"` or `"zero"` (the paper's). The `acquisition` is `"log-ei"` (default), `"ei"`, `"pi"` or
+/// model); `predict` maps back to your units. The GP's `prior_mean`, what its predictions
+/// revert to far from the data, is `"alternating"` (the default: a constant fitted by marginal
+/// likelihood, with every other ask chosen under the zero mean instead), `"constant"`, or
+/// `"zero"` (the paper's: zero on the standardized returns, about their average); `predict`
+/// and `recommend` use the fitted constant, and `prior_mean_value` gives it in your units.
+/// The `acquisition` is `"log-ei"` (default), `"ei"`, `"pi"` or
 /// `"ucb"`, with margin `kappa` (EI, log-EI, PI) or weight `ucb_lambda` (UCB). The first
 /// `initial_points` asks are a quasi-random design (with points pending, until told and pending
 /// points fill it). Everything is seeded by `seed`: the same
@@ -264,6 +267,15 @@ impl PyOptimizer {
     #[getter]
     fn output_warping_power(&self) -> Option<f64> {
         self.inner.output_warping_power()
+    }
+
+    /// The model's prior mean in your units: the level its predictions revert to far from the
+    /// data. With `prior_mean="constant"` or `"alternating"` it is the fitted constant, with
+    /// `"zero"` about the average of the told values (the zero of the standardized, warped
+    /// values). `None` before the first fit (in the initial design).
+    #[getter]
+    fn prior_mean_value(&mut self) -> Option<f64> {
+        self.inner.prior_mean_value()
     }
 
     /// The fitted hyperparameters as a dict (`lengthscales` in unit-cube units, one per
