@@ -82,8 +82,8 @@ pub fn config(
 /// model); `predict` maps back to your units. The GP's `prior_mean`, what its predictions
 /// revert to far from the data, is `"alternating"` (the default: a constant fitted by marginal
 /// likelihood, with every other ask chosen under the zero mean instead), `"constant"`, or
-/// `"zero"` (the paper's: zero on the standardized returns, about their average); `predict`
-/// and `recommend` use the fitted constant, and `prior_mean_value` gives it in your units.
+/// `"zero"` (the paper's: zero on the standardized returns, about their average). With a fitted
+/// constant, `predict` and `recommend` use it; `prior_mean_value` gives the mean in your units.
 /// The `acquisition` is `"log-ei"` (default), `"ei"`, `"pi"` or
 /// `"ucb"`, with margin `kappa` (EI, log-EI, PI) or weight `ucb_lambda` (UCB). The first
 /// `initial_points` asks are a quasi-random design (with points pending, until told and pending
