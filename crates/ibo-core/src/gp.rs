@@ -42,15 +42,6 @@ pub enum PriorMean {
 impl PriorMean {
     /// Names accepted by `FromStr`.
     pub const NAMES: &'static str = "alternating, constant, zero";
-
-    /// The name `FromStr` accepts.
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Zero => "zero",
-            Self::Constant => "constant",
-            Self::Alternating => "alternating",
-        }
-    }
 }
 
 impl FromStr for PriorMean {
@@ -231,11 +222,6 @@ impl GaussianProcess {
         self.prior_mean = prior_mean;
         self.update_alpha();
         self
-    }
-
-    /// The prior mean's kind.
-    pub fn prior_mean(&self) -> PriorMean {
-        self.prior_mean
     }
 
     /// The prior mean's value (targets' units): what the posterior mean reverts to far from
@@ -595,8 +581,12 @@ mod tests {
         flat.set_targets(vec![4.0; 21]);
         assert!((flat.mean() - 4.0).abs() < 1e-9, "{}", flat.mean());
         assert_eq!("alternating".parse::<PriorMean>().unwrap(), PriorMean::Alternating);
-        for m in [PriorMean::Zero, PriorMean::Constant, PriorMean::Alternating] {
-            assert_eq!(m.name().parse::<PriorMean>().unwrap(), m);
+        for (name, m) in [
+            ("zero", PriorMean::Zero),
+            ("constant", PriorMean::Constant),
+            ("alternating", PriorMean::Alternating),
+        ] {
+            assert_eq!(name.parse::<PriorMean>().unwrap(), m);
         }
         let err = "linear".parse::<PriorMean>().unwrap_err().to_string();
         assert!(err.contains("alternating, constant, zero"), "{err}");

@@ -422,12 +422,8 @@ impl Optimizer {
             return Some(fallback);
         }
         let n = self.observations.len();
-        let model = match self.model.take() {
-            Some(m) if m.n == n => m,
-            _ => match self.rebuild_model() {
-                Ok(m) => m,
-                Err(_) => return Some(fallback),
-            },
+        let Ok(model) = self.current_model() else {
+            return Some(fallback);
         };
         let means = model.gp.training_means();
         // Standardized means are oriented so that larger is better; the first of equals wins.
@@ -446,11 +442,7 @@ impl Optimizer {
     /// if the model cannot be rebuilt.
     pub fn prior_mean_value(&mut self) -> Option<f64> {
         self.hyperparameters.as_ref()?;
-        let n = self.observations.len();
-        let model = match self.model.take() {
-            Some(m) if m.n == n => m,
-            _ => self.rebuild_model().ok()?,
-        };
+        let model = self.current_model().ok()?;
         let value = model.map.value(model.gp.mean());
         self.model = Some(model);
         Some(value)
@@ -571,26 +563,19 @@ impl Optimizer {
             .with_prior_mean(self.config.fit.prior_mean);
             (Model { gp, n, map }, fit.hyperparameters, true)
         };
-        let fantasized;
-        let chooser = if self.pending.is_empty() {
-            &model
-        } else {
-            fantasized = self.with_fantasies(&model);
-            &fantasized
-        };
         // PriorMean::Alternating: every other ask (counting the pending ones, so that a batch
         // alternates too) is chosen with the zero mean, at the same hyperparameters.
         let explore = self.config.fit.prior_mean == PriorMean::Alternating
             && (n + self.pending.len()) % 2 == 1;
-        let unit = if explore {
-            let zero = Model {
-                gp: chooser.gp.clone().with_prior_mean(PriorMean::Zero),
-                n: chooser.n,
-                map: chooser.map.clone(),
-            };
-            self.maximize_acquisition(&zero, sampler, &mut rng)
+        let unit = if self.pending.is_empty() && !explore {
+            self.maximize_acquisition(&model, sampler, &mut rng)
         } else {
-            self.maximize_acquisition(chooser, sampler, &mut rng)
+            let mut chooser =
+                if self.pending.is_empty() { model.clone() } else { self.with_fantasies(&model) };
+            if explore {
+                chooser.gp = chooser.gp.with_prior_mean(PriorMean::Zero);
+            }
+            self.maximize_acquisition(&chooser, sampler, &mut rng)
         };
         // Commit.
         self.rng = rng;
@@ -749,10 +734,7 @@ impl Optimizer {
         if self.observations.is_empty() {
             return Err(invalid("predict", "there are no observations yet; tell at least one"));
         }
-        let model = match self.model.take() {
-            Some(m) if m.n == self.observations.len() => m,
-            _ => self.rebuild_model()?,
-        };
+        let model = self.current_model()?;
         let flat: Vec<f64> = points.iter().flat_map(|p| self.config.space.to_unit(p)).collect();
         let (means, vars) = model.gp.predict(&flat);
         let out = means
@@ -773,6 +755,15 @@ impl Optimizer {
         let inputs = obs.iter().flat_map(|o| self.config.space.to_unit(&o.x)).collect();
         let targets = ys.iter().map(|&y| map.target(y)).collect();
         (inputs, targets, map)
+    }
+
+    /// The model of all told observations, taken out of `self.model` (put it back after use):
+    /// the live one if it is current, else rebuilt.
+    fn current_model(&mut self) -> Result<Model> {
+        match self.model.take() {
+            Some(m) if m.n == self.observations.len() => Ok(m),
+            _ => self.rebuild_model(),
+        }
     }
 
     /// Rebuilds the GP exactly as the live path built it: a full factorization of the first
