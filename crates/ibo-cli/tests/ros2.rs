@@ -341,23 +341,24 @@ fn serve_runs_its_episodes_on_an_environment_node() {
 }
 
 /// `ibo serve --env ros2 --workers 2` with two named nodes: the twelve episodes are shared
-/// between them (each runs some, together exactly 12), every return is the task's, and the
-/// session log starts each episode once.
+/// between them (each runs six, as each stops after six), every return is the task's, and the
+/// session log starts each episode once. The cap makes the split independent of timing: a
+/// CartPole episode takes milliseconds, so uncapped, a node discovered a second later than the
+/// other ran none of them (CI, stop 25).
 #[test]
 fn serve_runs_episodes_on_two_named_nodes_at_once() {
     if !run_test_isolated("serve_runs_episodes_on_two_named_nodes_at_once") {
         return;
     }
-    let a = environment_node("/gui2", &["--name", "a"]);
-    let b = environment_node("/gui2", &["--name", "b"]);
+    let a = environment_node("/gui2", &["--name", "a", "--episodes", "6"]);
+    let b = environment_node("/gui2", &["--name", "b", "--episodes", "6"]);
     let state = serve_until_finished("/gui2", "two.sqlite", &["--workers", "2"]);
     assert!(state["history"].as_array().unwrap().iter().all(|r| r["ticket"].is_u64()), "{state}");
     let mut ran = Vec::new();
-    for mut node in [a, b] {
-        node.kill().unwrap();
-        let out = node.wait_with_output().unwrap();
+    for node in [a, b] {
+        let out = finish(node, Duration::from_secs(30), "ibo ros2 env --episodes 6");
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
         ran.push(stdout_lines_with(&out, ": return "));
     }
-    assert_eq!(ran.iter().sum::<usize>(), 12, "{ran:?}");
-    assert!(ran.iter().all(|&n| n > 0), "both nodes ran episodes: {ran:?}");
+    assert_eq!(ran, [6, 6], "episodes run by nodes a and b");
 }
