@@ -1,5 +1,6 @@
 """Type stubs of ibo's native module (crates/ibo-python)."""
 
+import os
 from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
@@ -213,6 +214,7 @@ class InteractiveSession:
         *,
         budget: int,
         callback: Optional[Callable[[Episode], Optional[bool]]] = None,
+        checkpoint: Optional[Union[str, "os.PathLike[str]"]] = None,
     ) -> List[Episode]: ...
     @property
     def episode(self) -> int: ...

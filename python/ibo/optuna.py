@@ -12,10 +12,14 @@ has no completed trial to learn from, is drawn by ``RandomSampler`` too. Single-
 studies only.
 
 Within one study, trials are told to one ibo optimizer in the order they complete, so a
-sequential study asks exactly the points ``ibo.Optimizer`` would.
+sequential study asks exactly the points ``ibo.Optimizer`` would. A trial's point is pending
+while the trial runs (with ``n_jobs > 1`` later asks keep away from it); a trial that is pruned
+or fails gives its point up (``Optimizer.abandon``). The sampler may be shared by the threads of
+``study.optimize(..., n_jobs=N)``.
 """
 
 import math
+import threading
 import warnings
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
@@ -88,6 +92,18 @@ class IboSampler(BaseSampler):
         self._warned: set = set()
         # (study id, parameter names, told trial numbers, optimizer)
         self._cache: Optional[Tuple[Any, Tuple[str, ...], List[int], Optimizer]] = None
+        # trial number -> (the optimizer that asked, the asked point), while the trial runs
+        self._asked: Dict[int, Tuple[Optimizer, Any]] = {}
+        self._lock = threading.Lock()
+
+    def __getstate__(self) -> Dict[str, Any]:
+        state = self.__dict__.copy()
+        del state["_lock"]
+        return state
+
+    def __setstate__(self, state: Dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._lock = threading.Lock()
 
     def reseed_rng(self) -> None:
         self._independent.reseed_rng()
@@ -139,14 +155,31 @@ class IboSampler(BaseSampler):
         if not search_space:
             return {}
         names = tuple(search_space)
-        trials = [
-            t for t in study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
-            if t.value is not None and math.isfinite(t.value)
-            and all(n in t.params for n in names)
-        ]
-        optimizer = self._optimizer(study, names, search_space, trials)
-        x = optimizer.ask()
+        with self._lock:
+            trials = [
+                t for t in study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
+                if t.value is not None and math.isfinite(t.value)
+                and all(n in t.params for n in names)
+            ]
+            optimizer = self._optimizer(study, names, search_space, trials)
+            x = optimizer.ask()
+            self._asked[trial.number] = (optimizer, x)
         return {n: _from_search(search_space[n], v) for n, v in zip(names, x)}
+
+    def after_trial(self, study: Study, trial: FrozenTrial, state: TrialState,
+                    values: Optional[Sequence[float]]) -> None:
+        with self._lock:
+            asked = self._asked.pop(trial.number, None)
+            told = (state == TrialState.COMPLETE and values is not None
+                    and all(math.isfinite(v) for v in values))
+            # A completed trial is told at the next ask (in completion order); any other
+            # gives its point up, so later asks no longer fantasize it.
+            if asked is not None and not told:
+                optimizer, x = asked
+                try:
+                    optimizer.abandon(x)
+                except ValueError:  # told meanwhile (the same point by another trial)
+                    pass
 
     def sample_independent(self, study: Study, trial: FrozenTrial, param_name: str,
                            param_distribution: BaseDistribution) -> Any:

@@ -253,3 +253,36 @@ def test_the_gil_is_released_during_an_ask():
     assert end - start > 0.01, "the ask is too short for this test"
     middle = [t for t in ticks if start + 0.25 * (end - start) < t < start + 0.75 * (end - start)]
     assert middle, f"no tick during the ask of {end - start:.3f} s"
+
+
+def test_worker_threads_tell_while_the_main_thread_asks():
+    """A thread pool evaluates and tells from its threads (done callbacks) while the main
+    thread asks: every call waits for the one in progress, so every result is told once and
+    nothing stays pending. (Before the optimizer took a lock, a tell during an ask raised
+    RuntimeError "Already borrowed" and its result was lost.)"""
+    from concurrent.futures import ThreadPoolExecutor
+
+    opt = ibo.Optimizer([(0.0, 1.0)] * 4, seed=1, candidates=256)
+    errors = []
+
+    def f(x):
+        time.sleep(0.002)
+        return float(((x - 0.4) ** 2).sum())
+
+    def tell_when_done(x):
+        def done(future):
+            try:
+                opt.tell(x, future.result())
+                len(opt), opt.best, opt.pending  # reads from the worker thread too
+            except Exception as error:  # noqa: BLE001 - collected and asserted below
+                errors.append(error)
+        return done
+
+    with ThreadPoolExecutor(4) as pool:
+        for _ in range(40):
+            while opt.pending.shape[0] >= 4:
+                time.sleep(0.001)
+            x = opt.ask()
+            pool.submit(f, x).add_done_callback(tell_when_done(x))
+    assert errors == []
+    assert len(opt) == 40 and opt.pending.shape[0] == 0

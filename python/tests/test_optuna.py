@@ -85,11 +85,39 @@ def test_failed_and_pruned_trials_are_not_told():
             return float("nan")
         return (x - 0.25) ** 2
 
-    study = optuna.create_study(sampler=ibo.optuna.IboSampler(seed=2))
+    sampler = ibo.optuna.IboSampler(seed=2)
+    study = optuna.create_study(sampler=sampler)
     study.optimize(objective, n_trials=16, catch=())
     complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
     assert len(complete) < 16
     assert abs(study.best_params["x"] - 0.25) < 0.05
+    # The pruned and failed trials gave their points up: nothing stays pending for later asks
+    # to keep away from. (The last completed trial is told at the next ask.)
+    optimizer = sampler._cache[3]
+    assert optimizer.pending.shape[0] == 1 and len(optimizer) == len(complete) - 1
+
+
+def test_a_study_with_two_threads_tells_every_completed_trial():
+    """study.optimize(n_jobs=2): both threads ask and tell the one optimizer; every completed
+    trial is told once, and none stays pending after the study."""
+    def objective(trial):
+        x = trial.suggest_float("x", -1.0, 1.0)
+        y = trial.suggest_float("y", -1.0, 1.0)
+        if trial.number % 5 == 4:
+            raise optuna.TrialPruned()
+        return (x - 0.3) ** 2 + (y + 0.2) ** 2
+
+    sampler = ibo.optuna.IboSampler(seed=3, n_startup_trials=6)
+    study = optuna.create_study(sampler=sampler)
+    study.optimize(objective, n_trials=30, n_jobs=2)
+    complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    assert len(study.trials) == 30 and len(complete) == 24
+    # One more ask tells every completed trial; then only that ask is pending.
+    sampler.sample_relative(study, study.ask(), sampler.infer_relative_search_space(study, None))
+    optimizer = sampler._cache[3]
+    assert len(optimizer) == 24, len(optimizer)
+    assert optimizer.pending.shape[0] == 1
+    assert study.best_value < 0.05
 
 
 def test_multi_objective_studies_are_refused():

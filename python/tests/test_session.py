@@ -4,6 +4,7 @@
 import json
 import pickle
 import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -217,3 +218,53 @@ def test_episodes_in_flight_are_told_in_any_order():
     session.tell(f(bo.x), x=bo.x)
     session.tell(f(dm_point.x), x=dm_point.x)
     assert session.sources[-2:] == ["bo", "dm"]
+
+
+CRASHING_RUN = """
+import os, sys
+import numpy as np
+import ibo
+
+def sphere(x):
+    if len(calls) == int(sys.argv[2]):
+        os._exit(9)  # a crash: no exception, no cleanup
+    calls.append(1)
+    return float(((np.asarray(x) - 1.0) ** 2).sum())
+
+calls = []
+session = ibo.InteractiveSession([(-2.0, 2.0)] * 2, mode="shaping", seed=5,
+                                 metric=ibo.Metric.regular(3), direction="minimize")
+session.run(sphere, lambda q: ibo.Shaping(q.x_best * 0.5), budget=24, checkpoint=sys.argv[1])
+"""
+
+
+def test_a_checkpointed_run_killed_mid_episode_resumes_as_if_never_stopped(tmp_path):
+    """run(checkpoint=path) writes the state after every answer and every told episode: a
+    process that dies during its 18th evaluation leaves a checkpoint with 17 episodes (the
+    DM's answers among them), and the session resumed from it runs the same 24 episodes as a
+    run that never stopped."""
+    script = tmp_path / "crashing_run.py"
+    script.write_text(CRASHING_RUN)
+    path = tmp_path / "run.json"
+    done = subprocess.run([sys.executable, str(script), str(path), "17"], capture_output=True,
+                          text=True)
+    assert done.returncode == 9, done.stderr
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".run.json.writing")]
+    resumed = ibo.InteractiveSession.from_state(path.read_text())
+    assert resumed.episode == 17
+    resumed.run(sphere, lambda q: ibo.Shaping(q.x_best * 0.5), budget=24)
+
+    never_stopped = ibo.InteractiveSession([(-2.0, 2.0)] * 2, mode="shaping", seed=5,
+                                           metric=ibo.Metric.regular(3), direction="minimize")
+    never_stopped.run(sphere, lambda q: ibo.Shaping(q.x_best * 0.5), budget=24)
+    assert never_stopped.sources[:17].count("dm") >= 2  # answers were checkpointed
+    assert resumed.X.tolist() == never_stopped.X.tolist()
+    assert resumed.sources == never_stopped.sources
+    assert resumed.interactions == never_stopped.interactions
+
+
+def test_a_checkpoint_that_cannot_be_written_stops_the_run_before_it_starts(tmp_path):
+    session = ibo.InteractiveSession([(-2.0, 2.0)] * 2, mode="baseline", seed=1)
+    with pytest.raises(ibo.IboError, match="cannot write the checkpoint"):
+        session.run(sphere, budget=5, checkpoint=tmp_path / "missing" / "run.json")
+    assert session.episode == 0

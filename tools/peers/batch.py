@@ -10,15 +10,18 @@ Two ways to keep q in flight:
   run is reproducible and takes no longer than the asks.
 Prints, per function and budget, the ratio of the median regret over the seeds to that of the
 sequential ibo records in docs/results/peers/raw/ibo (which must belong to the installed ibo),
-and the smallest distance between two points in flight at once (unit cube).
+and the smallest distance between two points in flight at once (unit cube). With `--seeds` above
+the 10 of the records, the sequential runs of the further seeds are made here, from the same
+design, by the same ibo.
 
-    tools/peers/.venv/bin/python tools/peers/batch.py [--q 4] [--schedule batch|async] [--fantasy believer] [--seeds 10]
+    tools/peers/.venv/bin/python tools/peers/batch.py [--q 4] [--schedule batch|async] [--fantasy believer] [--seeds 10] [--jobs 1]
 """
 
 import argparse
 import json
 import pathlib
 import sys
+from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
@@ -82,29 +85,51 @@ def one_async(f, seed, q, fantasy):
     return r.regret, r.closest
 
 
+def sequential_here(f, seed):
+    r = Run(f, seed, "believer")
+    while len(r.opt) < max(suite.BUDGETS):
+        r.tell(r.opt.ask())
+    return r.regret
+
+
+def runs_of(job):
+    """Both runs of one (function, seed): with q in flight, and sequential (None: the record)."""
+    key, seed, q, schedule, fantasy, recorded = job
+    f = suite.by_key(key)
+    regret, closest = (one if schedule == "batch" else one_async)(f, seed, q, fantasy)
+    return regret, closest, None if recorded else sequential_here(f, seed)
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--q", type=int, default=4)
     parser.add_argument("--fantasy", default="believer")
     parser.add_argument("--schedule", choices=["batch", "async"], default="batch")
     parser.add_argument("--seeds", type=int, default=len(suite.SEEDS))
+    parser.add_argument("--jobs", type=int, default=1, help="processes (one run each at a time)")
     args = parser.parse_args()
     commit = run.ibo_commit()
     logs, closest = [], np.inf
-    print(f"ibo {commit}, q = {args.q}, {args.schedule} schedule, fantasy {args.fantasy}: "
-          "median regret with q in flight / sequential")
+    recorded = len(suite.SEEDS)
+    here = f"; sequential seeds {recorded}-{args.seeds - 1} run here" if args.seeds > recorded else ""
+    print(f"ibo {commit}, q = {args.q}, {args.schedule} schedule, fantasy {args.fantasy}, "
+          f"{args.seeds} seeds{here}: median regret with q in flight / sequential")
     print(f"{'function':24s} " + " ".join(f"{b:>7d}" for b in suite.BUDGETS))
+    pool = ProcessPoolExecutor(args.jobs) if args.jobs > 1 else None
     for f in suite.SUITE:
         batch, sequential = [], []
-        for seed in range(args.seeds):
+        for seed in range(min(args.seeds, recorded)):
             record = json.loads(run.path_of("ibo", f.key, seed).read_text())
             if not record["versions"]["ibo"].endswith("+" + commit):
                 raise SystemExit(f"{run.path_of('ibo', f.key, seed)} is not of ibo {commit}: run run.py --tools ibo first")
             sequential.append(record["regret"])
-            schedule = one if args.schedule == "batch" else one_async
-            regret, c = schedule(f, seed, args.q, args.fantasy)
+        jobs = [(f.key, seed, args.q, args.schedule, args.fantasy, seed < recorded)
+                for seed in range(args.seeds)]
+        for regret, c, own in (pool.map(runs_of, jobs) if pool else map(runs_of, jobs)):
             batch.append(regret)
             closest = min(closest, c)
+            if own is not None:
+                sequential.append(own)
         ratios = []
         for b in suite.BUDGETS:
             r = (np.median([x[b - 1] for x in batch]) + 1e-9) / (np.median([x[b - 1] for x in sequential]) + 1e-9)

@@ -38,6 +38,9 @@ pub struct BenchArgs {
     pub skip_env: bool,
 }
 
+/// The quasi-random initial design of the regret table's runs.
+const BENCH_INITIAL_POINTS: usize = 10;
+
 fn quantile(sorted: &[f64], q: f64) -> f64 {
     let pos = q * (sorted.len() - 1) as f64;
     let lo = pos.floor() as usize;
@@ -94,7 +97,7 @@ fn regret(
     };
     let mut config = OptimizerConfig::new(space);
     config.direction = Direction::Minimize;
-    config.initial_points = 10;
+    config.initial_points = BENCH_INITIAL_POINTS;
     config.seed = seed;
     let minimum = f.minimum();
     let mut session = InteractiveOptimizer::new(SessionConfig::library_default(config))?;
@@ -124,6 +127,16 @@ fn environment_throughput() -> Result<()> {
 }
 
 pub fn run(args: BenchArgs) -> Result<()> {
+    if args.repeats == 0 || args.seeds == 0 {
+        anyhow::bail!("--repeats and --seeds must each be at least 1");
+    }
+    if !args.skip_regret && args.budget <= BENCH_INITIAL_POINTS {
+        anyhow::bail!(
+            "--budget must exceed the {BENCH_INITIAL_POINTS} initial points of the regret table \
+             (got {}); or pass --skip-regret",
+            args.budget
+        );
+    }
     println!("ibo bench (one thread; release build recommended: cargo run --release -p ibo-cli -- bench)");
     if !args.skip_env {
         environment_throughput()?;
@@ -142,9 +155,9 @@ pub fn run(args: BenchArgs) -> Result<()> {
     if !args.skip_regret {
         println!();
         println!(
-            "Simple regret after {} evaluations (10 initial + {} BO), {} seeds:",
+            "Simple regret after {} evaluations ({BENCH_INITIAL_POINTS} initial + {} BO), {} seeds:",
             args.budget,
-            args.budget.saturating_sub(10),
+            args.budget - BENCH_INITIAL_POINTS,
             args.seeds
         );
         println!(

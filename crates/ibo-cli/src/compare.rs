@@ -24,14 +24,18 @@ use ibo_interactive::Source;
 use std::collections::HashMap;
 use std::time::Instant;
 
+/// `--dim` of a function defined in any dimension, unless given.
+const DEFAULT_DIM: usize = 15;
+
 #[derive(Args, Debug)]
 pub struct CompareArgs {
     /// Benchmark function (minimized).
     #[arg(long, default_value = "rosenbrock")]
     pub function: String,
-    /// Dimension for functions defined in any dimension.
-    #[arg(long, default_value_t = 15)]
-    pub dim: usize,
+    /// Dimension for functions defined in any dimension (default 15); a function of one
+    /// dimension (branin, hartmann3, hartmann6) has its own.
+    #[arg(long)]
+    pub dim: Option<usize>,
     /// Box bounds "lo:hi,lo:hi,..." (default: the function's published box).
     #[arg(long, allow_hyphen_values = true)]
     pub bounds: Option<String>,
@@ -77,7 +81,16 @@ pub fn run(args: CompareArgs) -> Result<()> {
         bail!("--seeds, --budget and --threads must each be at least 1");
     }
     let space = args.bounds.as_deref().map(Space::parse_bounds).transpose()?;
-    let problem = match Problem::function(&args.function, args.dim, space) {
+    let dim = args.dim.unwrap_or_else(|| {
+        match ibo_core::functions::by_name(&args.function, Some(DEFAULT_DIM)) {
+            Ok(_) => DEFAULT_DIM,
+            // A function of fixed dimension (or an unknown name, reported below).
+            Err(_) => {
+                ibo_core::functions::by_name(&args.function, None).map_or(DEFAULT_DIM, |f| f.dim())
+            }
+        }
+    });
+    let problem = match Problem::function(&args.function, dim, space) {
         Err(ibo_core::Error::DimensionMismatch { expected, got }) => {
             bail!("--bounds gives {got} ranges but the function has {expected}")
         }

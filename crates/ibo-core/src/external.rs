@@ -43,6 +43,12 @@ const STDERR_TAIL_LINES: usize = 10;
 const QUOTE_CHARS: usize = 300;
 /// How long the command may take to exit after its stdin is closed.
 const EXIT_GRACE: Duration = Duration::from_secs(2);
+
+/// What an extra answer line may have done before it was seen: without an echoed iteration,
+/// an extra line that comes late is indistinguishable from the next answer.
+const MISPAIRED: &str = "if the extra line answers an earlier request, an earlier answer may \
+    have been recorded for the wrong point: echo \"iteration\" in every answer and ibo checks \
+    each answer against its request";
 /// How long to wait for an exit status once the command has closed its stdout.
 const EXIT_STATUS_WAIT: Duration = Duration::from_secs(1);
 
@@ -373,9 +379,10 @@ impl ExternalObjective {
             Ok(Ok(line)) => {
                 return Err(ExternalError::Garbage {
                     line,
-                    reason: "it arrived before the request, as an extra line after an \
-                             earlier answer"
-                        .into(),
+                    reason: format!(
+                        "it arrived before the request, as an extra line after an earlier \
+                         answer; {MISPAIRED}"
+                    ),
                 })
             }
             Ok(Err(message)) => return Err(ExternalError::Io(message)),
@@ -420,8 +427,10 @@ impl ExternalObjective {
         match self.answers.try_recv() {
             Ok(Ok(line)) => Err(ExternalError::Garbage {
                 line,
-                reason: "it came after the answer, unasked for: one request, one answer line"
-                    .into(),
+                reason: format!(
+                    "it came after the answer, unasked for: one request, one answer line; \
+                     {MISPAIRED}"
+                ),
             }),
             _ => Ok(y),
         }

@@ -5,6 +5,7 @@ use crate::errors;
 use ibo_core::{Acquisition, Direction, Kernel, Optimizer, OptimizerConfig, Space};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
+use std::sync::{Mutex, MutexGuard, TryLockError};
 
 /// `"maximize"`/`"max"` or `"minimize"`/`"min"`, in any case.
 pub fn direction(text: &str) -> PyResult<Direction> {
@@ -89,9 +90,35 @@ pub fn config(
 /// `initial_points` asks are a quasi-random design (with points pending, until told and pending
 /// points fill it). Everything is seeded by `seed`: the same
 /// seed and the same told values give the same points, in Python as in Rust.
-#[pyclass(module = "ibo._ibo", name = "Optimizer")]
+///
+/// One `Optimizer` may be used from several threads (a thread pool that tells results while
+/// the main thread asks, Optuna's `n_jobs`): each call waits, without holding the GIL, until
+/// the one running in another thread has finished.
+#[pyclass(module = "ibo._ibo", name = "Optimizer", frozen)]
 pub struct PyOptimizer {
-    pub(crate) inner: Optimizer,
+    inner: Mutex<Optimizer>,
+}
+
+impl PyOptimizer {
+    pub(crate) fn new_from(inner: Optimizer) -> Self {
+        Self { inner: Mutex::new(inner) }
+    }
+
+    /// The optimizer, once no other thread holds it. The GIL is released while waiting, so a
+    /// thread that holds the optimizer and needs the GIL can finish. A panic in an earlier
+    /// call (raised in Python as `PanicException`) left the state as the core does on an
+    /// error: unchanged or whole, so the lock is taken over.
+    pub(crate) fn lock(&self, py: Python<'_>) -> MutexGuard<'_, Optimizer> {
+        loop {
+            match self.inner.try_lock() {
+                Ok(guard) => return guard,
+                Err(TryLockError::Poisoned(poisoned)) => return poisoned.into_inner(),
+                Err(TryLockError::WouldBlock) => {
+                    py.detach(|| std::thread::sleep(std::time::Duration::from_micros(50)))
+                }
+            }
+        }
+    }
 }
 
 #[pymethods]
@@ -147,15 +174,17 @@ impl PyOptimizer {
             prior_mean,
             seed,
         )?;
-        Ok(Self { inner: Optimizer::new(config).map_err(errors::core)? })
+        Ok(Self::new_from(Optimizer::new(config).map_err(errors::core)?))
     }
 
     /// The next point to evaluate, a numpy array of shape `(d,)` in your units. The GIL is
     /// released while the model is fitted and the acquisition maximized. On an error nothing
     /// changes.
-    fn ask<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let inner = &mut self.inner;
+    fn ask<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let mut guard = self.lock(py);
+        let inner: &mut Optimizer = &mut guard;
         let x = py.detach(|| inner.ask()).map_err(errors::core)?;
+        drop(guard);
         array1(py, &x)
     }
 
@@ -163,10 +192,13 @@ impl PyOptimizer {
     /// Every asked point stays pending until it is told or abandoned, and later asks account
     /// for pending points (see `pending_fantasy`), so the points are distinct. On an error
     /// nothing changes.
-    fn ask_batch<'py>(&mut self, py: Python<'py>, q: usize) -> PyResult<Bound<'py, PyAny>> {
-        let inner = &mut self.inner;
+    fn ask_batch<'py>(&self, py: Python<'py>, q: usize) -> PyResult<Bound<'py, PyAny>> {
+        let mut guard = self.lock(py);
+        let inner: &mut Optimizer = &mut guard;
         let points = py.detach(|| inner.ask_batch(q)).map_err(errors::core)?;
-        array2(py, &points, self.inner.space().dim())
+        let dim = guard.space().dim();
+        drop(guard);
+        array2(py, &points, dim)
     }
 
     /// Records that `x` (length `d`, inside the bounds) has the finite value `y`. Any point
@@ -174,29 +206,30 @@ impl PyOptimizer {
     /// of the range in every coordinate) is no longer pending. A point told other than as
     /// asked (rounded, clipped) leaves the asked one pending: `abandon` it. On an error nothing
     /// changes.
-    fn tell(&mut self, x: &Bound<'_, PyAny>, y: f64) -> PyResult<()> {
+    fn tell(&self, py: Python<'_>, x: &Bound<'_, PyAny>, y: f64) -> PyResult<()> {
         let x = point(x, "x")?;
-        self.inner.tell(&x, y).map_err(errors::core)
+        self.lock(py).tell(&x, y).map_err(errors::core)
     }
 
     /// Gives up the pending point `x` (its evaluation failed): later asks no longer count it.
     /// Raises `ValueError` if `x` is not pending.
-    fn abandon(&mut self, x: &Bound<'_, PyAny>) -> PyResult<()> {
+    fn abandon(&self, py: Python<'_>, x: &Bound<'_, PyAny>) -> PyResult<()> {
         let x = point(x, "x")?;
-        self.inner.abandon(&x).map_err(errors::core)
+        self.lock(py).abandon(&x).map_err(errors::core)
     }
 
     /// The points asked and not yet told or abandoned, oldest first: shape `(k, d)`.
     #[getter]
     fn pending<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        array2(py, self.inner.pending(), self.inner.space().dim())
+        let inner = self.lock(py);
+        array2(py, inner.pending(), inner.space().dim())
     }
 
     /// The best observation as `(x, y)` (numpy array, float) in the optimizer's direction, or
     /// `None` before the first tell.
     #[getter]
     fn best<'py>(&self, py: Python<'py>) -> PyResult<Option<(Bound<'py, PyAny>, f64)>> {
-        best(py, &self.inner)
+        best(py, &self.lock(py))
     }
 
     /// The told point whose posterior mean is best, as `(x, mean)` (numpy array, float; your
@@ -206,49 +239,53 @@ impl PyOptimizer {
     /// point's median regret was 3.7 times `best`'s after 60 evaluations; on Hartmann-6 with 5 %
     /// noise 0.92 times). In the initial design, before the first fit, it is `best`. `None`
     /// before the first tell.
-    fn recommend<'py>(&mut self, py: Python<'py>) -> PyResult<Option<(Bound<'py, PyAny>, f64)>> {
-        self.inner.recommend().map(|r| Ok((array1(py, &r.x)?, r.mean))).transpose()
+    fn recommend<'py>(&self, py: Python<'py>) -> PyResult<Option<(Bound<'py, PyAny>, f64)>> {
+        let mut guard = self.lock(py);
+        let inner: &mut Optimizer = &mut guard;
+        let recommendation = py.detach(|| inner.recommend());
+        drop(guard);
+        recommendation.map(|r| Ok((array1(py, &r.x)?, r.mean))).transpose()
     }
 
     /// The told points, a numpy array of shape `(n, d)`.
     #[getter(X)]
     fn points<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        points(py, &self.inner)
+        points(py, &self.lock(py))
     }
 
     /// The told values, a numpy array of shape `(n,)`.
     #[getter]
     fn y<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        values(py, &self.inner)
+        values(py, &self.lock(py))
     }
 
     /// Number of told observations.
-    fn __len__(&self) -> usize {
-        self.inner.observations().len()
+    fn __len__(&self, py: Python<'_>) -> usize {
+        self.lock(py).observations().len()
     }
 
     /// Number of parameters `d`.
     #[getter]
-    fn dim(&self) -> usize {
-        self.inner.space().dim()
+    fn dim(&self, py: Python<'_>) -> usize {
+        self.lock(py).space().dim()
     }
 
     /// `[(lower, upper), ...]`, one pair per parameter.
     #[getter]
-    fn bounds(&self) -> Vec<(f64, f64)> {
-        convert::bounds(self.inner.space())
+    fn bounds(&self, py: Python<'_>) -> Vec<(f64, f64)> {
+        convert::bounds(self.lock(py).space())
     }
 
     /// The parameters' names.
     #[getter]
-    fn names(&self) -> Vec<String> {
-        convert::names(self.inner.space())
+    fn names(&self, py: Python<'_>) -> Vec<String> {
+        convert::names(self.lock(py).space())
     }
 
     /// `"maximize"` or `"minimize"`.
     #[getter]
-    fn direction(&self) -> &'static str {
-        match self.inner.config().direction {
+    fn direction(&self, py: Python<'_>) -> &'static str {
+        match self.lock(py).config().direction {
             Direction::Maximize => "maximize",
             Direction::Minimize => "minimize",
         }
@@ -256,8 +293,8 @@ impl PyOptimizer {
 
     /// Whether the next ask is still a point of the initial design.
     #[getter]
-    fn in_initial_design(&self) -> bool {
-        self.inner.in_initial_design()
+    fn in_initial_design(&self, py: Python<'_>) -> bool {
+        self.lock(py).in_initial_design()
     }
 
     /// The Yeo-Johnson power (a float in `[0, 2]`) that the told values are warped with now,
@@ -265,8 +302,8 @@ impl PyOptimizer {
     /// the good ones. `None` with `output_warping="none"`, before 3 values are told, or while
     /// all told values are equal.
     #[getter]
-    fn output_warping_power(&self) -> Option<f64> {
-        self.inner.output_warping_power()
+    fn output_warping_power(&self, py: Python<'_>) -> Option<f64> {
+        self.lock(py).output_warping_power()
     }
 
     /// The model's prior mean in your units: the level its predictions revert to far from the
@@ -274,8 +311,10 @@ impl PyOptimizer {
     /// `"zero"` about the average of the told values (the zero of the standardized, warped
     /// values). `None` before the first fit (in the initial design).
     #[getter]
-    fn prior_mean_value(&mut self) -> Option<f64> {
-        self.inner.prior_mean_value()
+    fn prior_mean_value(&self, py: Python<'_>) -> Option<f64> {
+        let mut guard = self.lock(py);
+        let inner: &mut Optimizer = &mut guard;
+        py.detach(|| inner.prior_mean_value())
     }
 
     /// The fitted hyperparameters as a dict (`lengthscales` in unit-cube units, one per
@@ -283,7 +322,7 @@ impl PyOptimizer {
     /// before the first fit.
     #[getter]
     fn hyperparameters<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
-        let Some(h) = self.inner.hyperparameters() else { return Ok(None) };
+        let Some(h) = self.lock(py).hyperparameters().cloned() else { return Ok(None) };
         let dict = PyDict::new(py);
         dict.set_item("lengthscales", array1(py, &h.lengthscales)?)?;
         dict.set_item("signal_variance", h.signal_variance)?;
@@ -296,7 +335,7 @@ impl PyOptimizer {
     /// least one observation. With an output warping the mean is the posterior median and the
     /// standard deviation that of the model mapped back to first order.
     fn predict<'py>(
-        &mut self,
+        &self,
         py: Python<'py>,
         points: &Bound<'py, PyAny>,
     ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
@@ -310,8 +349,10 @@ impl PyOptimizer {
                 ))
             }
         };
-        let inner = &mut self.inner;
+        let mut guard = self.lock(py);
+        let inner: &mut Optimizer = &mut guard;
         let out = py.detach(|| inner.predict(&rows)).map_err(errors::core)?;
+        drop(guard);
         let means: Vec<f64> = out.iter().map(|p| p.0).collect();
         let sds: Vec<f64> = out.iter().map(|p| p.1).collect();
         Ok((array1(py, &means)?, array1(py, &sds)?))
@@ -320,15 +361,15 @@ impl PyOptimizer {
     /// The settings as a dict (the Rust `OptimizerConfig`'s JSON form).
     #[getter]
     fn config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let text = serde_json::to_string(self.inner.config()).expect("a config serializes");
+        let text = serde_json::to_string(self.lock(py).config()).expect("a config serializes");
         py.import("json")?.call_method1("loads", (text,))
     }
 
     /// The whole state as a JSON string (settings, observations, random state, fitted
     /// hyperparameters): `Optimizer.from_state(opt.state())` asks the same next point, in
     /// Python as in Rust (`serde_json::from_str::<ibo_core::Optimizer>`).
-    fn state(&self) -> String {
-        serde_json::to_string(&self.inner).expect("an optimizer serializes")
+    fn state(&self, py: Python<'_>) -> String {
+        serde_json::to_string(&*self.lock(py)).expect("an optimizer serializes")
     }
 
     /// The optimizer saved by `state()` (in Python or Rust). A string that is not such a
@@ -340,24 +381,26 @@ impl PyOptimizer {
 
     fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
         let function = py.import("ibo._ibo")?.getattr("_optimizer_from_state")?;
-        Ok((function, (self.state(),)))
+        Ok((function, (self.state(py),)))
     }
 
-    fn __copy__(&self) -> Self {
-        Self { inner: self.inner.clone() }
+    fn __copy__(&self, py: Python<'_>) -> Self {
+        Self::new_from(self.lock(py).clone())
     }
 
-    fn __deepcopy__(&self, _memo: &Bound<'_, PyAny>) -> Self {
-        self.__copy__()
+    fn __deepcopy__(&self, py: Python<'_>, _memo: &Bound<'_, PyAny>) -> Self {
+        self.__copy__(py)
     }
 
-    fn __repr__(&self) -> String {
+    fn __repr__(&self, py: Python<'_>) -> String {
+        let direction = self.direction(py);
+        let inner = self.lock(py);
         format!(
             "Optimizer(dim={}, direction={:?}, observations={}, seed={})",
-            self.inner.space().dim(),
-            self.direction(),
-            self.inner.observations().len(),
-            self.inner.config().seed
+            inner.space().dim(),
+            direction,
+            inner.observations().len(),
+            inner.config().seed
         )
     }
 }
@@ -386,7 +429,7 @@ fn from_state(state: &str) -> PyResult<PyOptimizer> {
     let inner: Optimizer =
         serde_json::from_str(state).map_err(|e| errors::state("Optimizer", e))?;
     inner.config().validate().map_err(errors::core)?;
-    Ok(PyOptimizer { inner })
+    Ok(PyOptimizer::new_from(inner))
 }
 
 /// Unpickles an `Optimizer` (the target of its `__reduce__`).

@@ -10,8 +10,8 @@ use ibo_core::objective::{EvalContext, Objective, ObjectiveError};
 use ibo_core::OptimizerConfig;
 use ibo_interactive::run::{Flow, Observer, ObserverError};
 use ibo_interactive::{
-    DecisionMaker, Episode, InteractiveOptimizer, Mode, ProposalConfig, Query, Reply, RunError,
-    SessionConfig, Step,
+    DecisionMaker, Episode, Feedback, InteractiveOptimizer, Mode, ProposalConfig, Query, Reply,
+    RunError, SessionConfig, Step,
 };
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -191,20 +191,20 @@ impl PyInteractiveSession {
     ) -> PyResult<Self> {
         let optimizer = match bounds.cast::<PyOptimizer>() {
             Ok(optimizer) => {
-                let optimizer = optimizer.borrow();
+                let optimizer = optimizer.get().lock(bounds.py());
                 if names.is_some() || direction.is_some() || seed.is_some() {
                     return Err(PyValueError::new_err(
                         "names, direction and seed come from the Optimizer you passed: give \
                          them to ibo.Optimizer(...) instead",
                     ));
                 }
-                if !optimizer.inner.observations().is_empty() {
+                if !optimizer.observations().is_empty() {
                     return Err(PyValueError::new_err(
                         "pass a fresh Optimizer (its settings are used, its observations would \
                          be lost), or bounds",
                     ));
                 }
-                optimizer.inner.config().clone()
+                optimizer.config().clone()
             }
             Err(_) => {
                 let mut config = OptimizerConfig::new(convert::space_of(bounds, names)?);
@@ -307,7 +307,14 @@ impl PyInteractiveSession {
     /// An exception raised by the objective, the DM or the callback ends the run and is raised
     /// again with its traceback; every episode told before it stays in the session, and the
     /// open step stays open.
-    #[pyo3(signature = (objective, dm=None, *, budget, callback=None))]
+    ///
+    /// While `run()` runs, the session is in use: the objective, the DM and the callback cannot
+    /// read it (they get the point, the query and the episode). For a run that survives a crash,
+    /// pass `checkpoint=path`: the session's `state()` is written there (to a temporary file,
+    /// flushed to disk, then renamed over `path`) before the run starts, after every answer of
+    /// the DM and after every told episode, before the callback sees it. After a crash,
+    /// `InteractiveSession.from_state(open(path).read())` resumes at the last of them.
+    #[pyo3(signature = (objective, dm=None, *, budget, callback=None, checkpoint=None))]
     fn run(
         &mut self,
         py: Python<'_>,
@@ -315,6 +322,7 @@ impl PyInteractiveSession {
         dm: Option<&Bound<'_, PyAny>>,
         budget: usize,
         callback: Option<Py<PyAny>>,
+        checkpoint: Option<std::path::PathBuf>,
     ) -> PyResult<Vec<PyEpisode>> {
         let mut objective = if let Ok(task) = objective.cast::<PyTask>() {
             RunObjective::Task(Box::new(task.get().inner.clone()))
@@ -357,10 +365,18 @@ impl PyInteractiveSession {
                 }
             }
         };
+        let mut checkpoint = checkpoint.map(|path| Checkpoint { path });
+        if let Some(checkpoint) = &checkpoint {
+            checkpoint.write(&self.inner).map_err(|message| IboError::new_err(message))?;
+        }
         let mut watcher = Watcher { callback, episodes: Vec::new(), error: None };
         let session = &mut self.inner;
         let result = py.detach(|| {
-            let mut observers: [&mut dyn Observer; 1] = [&mut watcher];
+            let mut observers: Vec<&mut dyn Observer> = Vec::new();
+            if let Some(checkpoint) = checkpoint.as_mut() {
+                observers.push(checkpoint);
+            }
+            observers.push(&mut watcher);
             ibo_interactive::run(session, &mut objective, &mut dm, budget, &mut observers)
         });
         // The simulated DM's random stream advanced in the run: keep it, as a Rust run would.
@@ -466,7 +482,7 @@ impl PyInteractiveSession {
     /// A copy of the BO optimizer inside the session (observations, best, predict).
     #[getter]
     fn optimizer(&self) -> PyOptimizer {
-        PyOptimizer { inner: self.inner.optimizer().clone() }
+        PyOptimizer::new_from(self.inner.optimizer().clone())
     }
 
     /// The whole state as a JSON string, the same form as Rust's
@@ -633,6 +649,65 @@ impl DecisionMaker for CallableDecisionMaker {
                 }
             }
         })
+    }
+}
+
+/// `run(checkpoint=path)`: the session's state, durable in `path` after every answer and
+/// every told episode.
+struct Checkpoint {
+    path: std::path::PathBuf,
+}
+
+impl Checkpoint {
+    /// Writes the state to a temporary file beside `path`, syncs it, renames it over `path` and
+    /// syncs the folder, so `path` always holds a whole state.
+    fn write(&self, session: &InteractiveOptimizer) -> Result<(), String> {
+        use std::io::Write;
+        let text = serde_json::to_string(session).expect("a session serializes");
+        let folder = match self.path.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+            _ => std::path::PathBuf::from("."),
+        };
+        let name = self.path.file_name().ok_or_else(|| {
+            format!("checkpoint={} names no file; pass a file path", self.path.display())
+        })?;
+        let temporary =
+            folder.join(format!(".{}.writing-{}", name.to_string_lossy(), std::process::id()));
+        let written = std::fs::File::create(&temporary)
+            .and_then(|mut file| {
+                file.write_all(text.as_bytes())?;
+                file.sync_all()
+            })
+            .and_then(|()| std::fs::rename(&temporary, &self.path))
+            .and_then(|()| std::fs::File::open(&folder)?.sync_all());
+        written.map_err(|error| {
+            let _ = std::fs::remove_file(&temporary);
+            format!(
+                "cannot write the checkpoint {}: {error}; the session keeps every episode, \
+                 save it with state()",
+                self.path.display()
+            )
+        })
+    }
+}
+
+impl Observer for Checkpoint {
+    fn answered(
+        &mut self,
+        session: &InteractiveOptimizer,
+        _episode: usize,
+        _feedback: &Feedback,
+    ) -> Result<(), ObserverError> {
+        self.write(session).map_err(Into::into)
+    }
+
+    fn episode(
+        &mut self,
+        session: &InteractiveOptimizer,
+        _episode: &Episode,
+    ) -> Result<Flow, ObserverError> {
+        self.write(session)?;
+        Ok(Flow::Continue(()))
     }
 }
 
