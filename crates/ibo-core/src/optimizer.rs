@@ -472,6 +472,16 @@ impl Optimizer {
         n < k && (n + self.pending.len() < k || n < k.min(2))
     }
 
+    /// Whether at least two values are told and all of them are equal: the model then has
+    /// nothing to go on, and [`Optimizer::ask_with`] explores (see
+    /// [`CandidateSampler::explore`]).
+    pub fn all_values_equal(&self) -> bool {
+        match self.observations.split_first() {
+            Some((first, rest)) if !rest.is_empty() => rest.iter().all(|o| o.y == first.y),
+            _ => false,
+        }
+    }
+
     /// The next point to evaluate (user units), from the default quasi-random candidates.
     pub fn ask(&mut self) -> Result<Vec<f64>> {
         self.ask_with(&Kronecker)
@@ -479,9 +489,23 @@ impl Optimizer {
 
     /// The next point to evaluate (user units), maximizing the acquisition over candidates from
     /// `sampler` (e.g. the PEI proposal distribution), polished inside `sampler.polish_box`.
+    /// While every told value is equal ([`Optimizer::all_values_equal`]) it is
+    /// [`CandidateSampler::explore`]'s point instead.
     pub fn ask_with(&mut self, sampler: &dyn CandidateSampler) -> Result<Vec<f64>> {
         if self.in_initial_design() {
             let u = kronecker_points(self.design_asked, 1, &self.design_shift);
+            self.design_asked += 1;
+            let x = self.config.space.from_unit(&u);
+            self.pending.push(x.clone());
+            return Ok(x);
+        }
+        if self.all_values_equal() {
+            // A GP fitted to equal values is flat and certain everywhere: its acquisition
+            // sends every ask into a corner of the box. With nothing to go on, explore evenly
+            // until a value differs (a robot that fails everywhere but in a small region).
+            let mut rng = self.rng.clone();
+            let u = sampler.explore(self.design_asked, &self.design_shift, &mut rng);
+            self.rng = rng;
             self.design_asked += 1;
             let x = self.config.space.from_unit(&u);
             self.pending.push(x.clone());

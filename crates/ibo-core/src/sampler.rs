@@ -19,6 +19,15 @@ pub trait CandidateSampler {
     fn polish_box(&self, dim: usize) -> Vec<(f64, f64)> {
         vec![(0.0, 1.0); dim]
     }
+
+    /// A point (unit cube, length `shift.len()`) to evaluate while the model has nothing to
+    /// go on, every told value being equal: one draw of the sampler. [`Kronecker`] continues
+    /// the optimizer's quasi-random design instead (point `index` of the sequence shifted by
+    /// `shift`), which covers the cube evenly.
+    fn explore(&self, index: usize, shift: &[f64], rng: &mut Rng) -> Vec<f64> {
+        let _ = index;
+        self.sample(1, shift.len(), rng)
+    }
 }
 
 /// Independent uniform draws in the unit cube.
@@ -67,6 +76,10 @@ impl CandidateSampler for Kronecker {
     fn sample(&self, count: usize, dim: usize, rng: &mut Rng) -> Vec<f64> {
         let shift: Vec<f64> = (0..dim).map(|_| rng.uniform()).collect();
         kronecker_points(0, count, &shift)
+    }
+
+    fn explore(&self, index: usize, shift: &[f64], _rng: &mut Rng) -> Vec<f64> {
+        kronecker_points(index, 1, shift)
     }
 }
 

@@ -290,6 +290,54 @@ fn a_flat_objective_gets_no_repeated_asks() {
     }
 }
 
+/// While every told value is equal the asks continue the quasi-random design: evenly spread,
+/// not in the corners (a GP fitted to equal values is flat and certain, and its acquisition
+/// sent 20 of 20 asks within 0.03 of a corner), so a robot that fails everywhere but in a
+/// disc of radius 0.1 has it found: in 6 of 6 seeds within 60 evaluations (before: 3 of 6).
+#[test]
+fn equal_values_are_explored_evenly_until_one_differs() {
+    let space = Space::from_bounds(&[(0.0, 1.0), (0.0, 1.0)]).unwrap();
+    let mut opt = Optimizer::new(OptimizerConfig::new(space.clone())).unwrap();
+    for _ in 0..30 {
+        let x = opt.ask().unwrap();
+        opt.tell(&x, -100.0).unwrap();
+    }
+    assert!(opt.all_values_equal());
+    let near_an_edge = opt.observations()[10..]
+        .iter()
+        .filter(|o| o.x.iter().any(|&v| v.min(1.0 - v) < 0.03))
+        .count();
+    assert!(near_an_edge <= 4, "{near_an_edge} of 20 asks within 0.03 of an edge");
+    // The design's sequence goes on: every 2 of the 30 points are apart (R_2 spacing).
+    let xs: Vec<&Vec<f64>> = opt.observations().iter().map(|o| &o.x).collect();
+    for (i, a) in xs.iter().enumerate() {
+        for b in &xs[i + 1..] {
+            let d = a.iter().zip(b.iter()).map(|(p, q)| (p - q).powi(2)).sum::<f64>().sqrt();
+            assert!(d > 0.05, "{a:?} and {b:?} are {d} apart");
+        }
+    }
+    let disc = |x: &[f64]| {
+        if (x[0] - 0.7).powi(2) + (x[1] - 0.35).powi(2) < 0.01 {
+            1.0
+        } else {
+            -100.0
+        }
+    };
+    for seed in 0..6 {
+        let mut c = OptimizerConfig::new(space.clone());
+        c.seed = seed;
+        let mut opt = Optimizer::new(c).unwrap();
+        let mut found = false;
+        for _ in 0..60 {
+            let x = opt.ask().unwrap();
+            opt.tell(&x, disc(&x)).unwrap();
+            found |= disc(&x) > 0.0;
+        }
+        assert!(found, "seed {seed}: the disc was not found in 60 evaluations");
+        assert!(!opt.all_values_equal());
+    }
+}
+
 /// Maximizing `s * x0` on [-1, 1]^2 sends no BO ask to the worst edge x0 = -1, at any scale
 /// (9 of 20 asks went there for extreme scales, whose standardization failed).
 #[test]
