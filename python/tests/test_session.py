@@ -5,6 +5,7 @@ import json
 import pickle
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -268,3 +269,55 @@ def test_a_checkpoint_that_cannot_be_written_stops_the_run_before_it_starts(tmp_
     with pytest.raises(ibo.IboError, match="cannot write the checkpoint"):
         session.run(sphere, budget=5, checkpoint=tmp_path / "missing" / "run.json")
     assert session.episode == 0
+
+
+def test_inside_run_the_session_says_it_is_busy_and_keeps_every_episode():
+    """A callback that reads the session during run() gets IboError saying what to use
+    instead (before the lock it was RuntimeError "Already mutably borrowed"); the run ends
+    with it and the episodes told before it stay."""
+    session = ibo.InteractiveSession([(-2.0, 2.0)] * 2, mode="baseline", seed=1)
+    with pytest.raises(ibo.IboError, match="checkpoint=path"):
+        session.run(sphere, budget=8, callback=lambda episode: session.state() and None)
+    assert session.episode == 1
+
+
+def test_threads_share_a_session_of_episodes_in_flight():
+    """Worker threads tell their returns while the main thread starts the next steps and
+    another thread reads the session: every call waits for the one in progress, nothing is
+    lost and every episode is told once."""
+    import threading
+    from concurrent.futures import ThreadPoolExecutor
+
+    session = ibo.InteractiveSession([(-2.0, 2.0)] * 3, mode="baseline", seed=2,
+                                     direction="minimize")
+    errors, stop = [], threading.Event()
+
+    def reader():
+        while not stop.is_set():
+            try:
+                session.episode, session.best, session.in_flight, session.state()
+            except Exception as error:  # noqa: BLE001 - collected and asserted below
+                errors.append(error)
+
+    def evaluate_and_tell(x):
+        try:
+            session.tell(sphere(x), x=x)
+        except Exception as error:  # noqa: BLE001
+            errors.append(error)
+
+    watcher = threading.Thread(target=reader)
+    watcher.start()
+    with ThreadPoolExecutor(3) as pool:
+        futures = []
+        while session.episode + len(session.in_flight) < 25:
+            if len(session.in_flight) >= 3:
+                time.sleep(0.001)
+                continue
+            step = session.next_concurrent_step()
+            futures.append(pool.submit(evaluate_and_tell, step.x))
+        for future in futures:
+            future.result()
+    stop.set()
+    watcher.join()
+    assert errors == []
+    assert session.episode + len(session.in_flight) >= 25 and len(session.y) == session.episode

@@ -10,6 +10,7 @@ mod errors;
 mod feedback;
 mod optimizer;
 mod session;
+mod shared;
 mod tasks;
 
 use pyo3::prelude::*;

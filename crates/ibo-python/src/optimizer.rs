@@ -2,10 +2,10 @@
 
 use crate::convert::{self, array1, array2, point};
 use crate::errors;
+use crate::shared::{Held, Shared};
 use ibo_core::{Acquisition, Direction, Kernel, Optimizer, OptimizerConfig, Space};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use std::sync::{Mutex, MutexGuard, TryLockError};
 
 /// `"maximize"`/`"max"` or `"minimize"`/`"min"`, in any case.
 pub fn direction(text: &str) -> PyResult<Direction> {
@@ -96,28 +96,17 @@ pub fn config(
 /// the one running in another thread has finished.
 #[pyclass(module = "ibo._ibo", name = "Optimizer", frozen)]
 pub struct PyOptimizer {
-    inner: Mutex<Optimizer>,
+    inner: Shared<Optimizer>,
 }
 
 impl PyOptimizer {
     pub(crate) fn new_from(inner: Optimizer) -> Self {
-        Self { inner: Mutex::new(inner) }
+        Self { inner: Shared::new(inner) }
     }
 
-    /// The optimizer, once no other thread holds it. The GIL is released while waiting, so a
-    /// thread that holds the optimizer and needs the GIL can finish. A panic in an earlier
-    /// call (raised in Python as `PanicException`) left the state as the core does on an
-    /// error: unchanged or whole, so the lock is taken over.
-    pub(crate) fn lock(&self, py: Python<'_>) -> MutexGuard<'_, Optimizer> {
-        loop {
-            match self.inner.try_lock() {
-                Ok(guard) => return guard,
-                Err(TryLockError::Poisoned(poisoned)) => return poisoned.into_inner(),
-                Err(TryLockError::WouldBlock) => {
-                    py.detach(|| std::thread::sleep(std::time::Duration::from_micros(50)))
-                }
-            }
-        }
+    /// The optimizer, once no other thread holds it (see [`Shared`]).
+    pub(crate) fn lock(&self, py: Python<'_>) -> Held<'_, Optimizer> {
+        self.inner.lock(py).expect("no Optimizer call calls back into Python while it holds it")
     }
 }
 

@@ -5,6 +5,7 @@ use crate::convert::{self, array1};
 use crate::errors::{self, IboError};
 use crate::feedback::{from_feedback, to_feedback, to_metric, PyQuery, PySimulatedDecisionMaker};
 use crate::optimizer::PyOptimizer;
+use crate::shared::{Held, Reentered, Shared};
 use crate::tasks::PyTask;
 use ibo_core::objective::{EvalContext, Objective, ObjectiveError};
 use ibo_core::OptimizerConfig;
@@ -167,9 +168,30 @@ fn step_object(py: Python<'_>, step: Step) -> PyResult<Py<PyAny>> {
 /// Step by step: `next_step()` returns `Evaluate` (evaluate `.x`, then `tell(y)`) or `Query`
 /// (show it to the DM, then `answer(feedback)`, then `next_step()` again). Or let `run()` drive
 /// the loop with a Python callable and a decision maker.
-#[pyclass(module = "ibo._ibo", name = "InteractiveSession")]
+///
+/// A session may be used from several threads (one thread per robot or worker): each call
+/// waits, without holding the GIL, for the one in progress. During `run()` the session is in
+/// use; its objective, DM and callback cannot read it (`IboError` says so).
+#[pyclass(module = "ibo._ibo", name = "InteractiveSession", frozen)]
 pub struct PyInteractiveSession {
-    inner: InteractiveOptimizer,
+    inner: Shared<InteractiveOptimizer>,
+}
+
+impl PyInteractiveSession {
+    fn of(inner: InteractiveOptimizer) -> Self {
+        Self { inner: Shared::new(inner) }
+    }
+
+    /// The session, once no other thread uses it; an error inside this session's own `run()`.
+    fn lock(&self, py: Python<'_>) -> PyResult<Held<'_, InteractiveOptimizer>> {
+        self.inner.lock(py).map_err(|Reentered| {
+            IboError::new_err(
+                "the session is running run(): its objective, DM and callback get the point, \
+                 the query and the episode, and cannot read the session itself; for a \
+                 durable copy pass run(..., checkpoint=path)",
+            )
+        })
+    }
 }
 
 #[pymethods]
@@ -225,37 +247,41 @@ impl PyInteractiveSession {
                 .build()
                 .map_err(errors::session)?;
         }
-        Ok(Self { inner: InteractiveOptimizer::new(config).map_err(errors::session)? })
+        Ok(Self::of(InteractiveOptimizer::new(config).map_err(errors::session)?))
     }
 
     /// Starts the episode, or returns its open step again: `Evaluate` or `Query`.
-    fn next_step(&mut self, py: Python<'_>) -> PyResult<Py<PyAny>> {
-        let inner = &mut self.inner;
+    fn next_step(&self, py: Python<'_>) -> PyResult<Py<PyAny>> {
+        let mut held = self.lock(py)?;
+        let inner: &mut InteractiveOptimizer = &mut held;
         let step = py.detach(|| inner.next_step()).map_err(errors::session)?;
+        drop(held);
         step_object(py, step)
     }
 
     /// `next_step()` for several evaluations at once (several robots or workers): an open
     /// evaluation is set in flight first (tell its value later with `tell(y, x=...)`; later
     /// asks keep away from it), then the next step starts. An open query is returned again.
-    fn next_concurrent_step(&mut self, py: Python<'_>) -> PyResult<Py<PyAny>> {
-        let inner = &mut self.inner;
+    fn next_concurrent_step(&self, py: Python<'_>) -> PyResult<Py<PyAny>> {
+        let mut held = self.lock(py)?;
+        let inner: &mut InteractiveOptimizer = &mut held;
         let step = py.detach(|| inner.next_concurrent_step()).map_err(errors::session)?;
+        drop(held);
         step_object(py, step)
     }
 
     /// Gives up the evaluation of `x` (the open point or one in flight) that will never report,
     /// e.g. its worker died. Raises `IboError` (nothing changes) if `x` is neither.
-    fn abandon(&mut self, x: &Bound<'_, PyAny>) -> PyResult<()> {
+    fn abandon(&self, py: Python<'_>, x: &Bound<'_, PyAny>) -> PyResult<()> {
         let x = convert::point(x, "x")?;
-        self.inner.abandon(&x).map_err(errors::session)
+        self.lock(py)?.abandon(&x).map_err(errors::session)
     }
 
     /// The points in flight (set going by `next_concurrent_step()`, not yet told or
     /// abandoned), oldest first, as a list of `Evaluate` steps; the open step is not among them.
     #[getter]
     fn in_flight(&self, py: Python<'_>) -> PyResult<Vec<Py<PyAny>>> {
-        self.inner
+        self.lock(py)?
             .in_flight()
             .iter()
             .map(|f| step_object(py, Step::Evaluate { x: f.x.clone(), source: f.source }))
@@ -265,7 +291,8 @@ impl PyInteractiveSession {
     /// The open step (what `next_step()` would return again), or `None`.
     #[getter]
     fn open_step(&self, py: Python<'_>) -> PyResult<Option<Py<PyAny>>> {
-        self.inner.open_step().map(|s| step_object(py, s)).transpose()
+        let step = self.lock(py)?.open_step();
+        step.map(|s| step_object(py, s)).transpose()
     }
 
     /// Answers the open query with `Shaping`, `Preference`, `Mixture` or `Skip`. Returns the
@@ -273,27 +300,32 @@ impl PyInteractiveSession {
     /// `next_step()` gives this episode's BO point). An answer that does not fit (wrong length,
     /// out of bounds, a kind the mode does not accept) raises `ValueError` and changes nothing.
     fn answer<'py>(
-        &mut self,
+        &self,
         py: Python<'py>,
         feedback: &Bound<'py, PyAny>,
     ) -> PyResult<Option<Bound<'py, PyAny>>> {
         let feedback = to_feedback(feedback)?;
-        let x = self.inner.answer(feedback).map_err(errors::session)?;
+        let x = self.lock(py)?.answer(feedback).map_err(errors::session)?;
         x.map(|x| array1(py, &x)).transpose()
     }
 
     /// Records the value `y` of the open point, or of the point `x` if given (the open one or
     /// one in flight). On an error nothing changes.
     #[pyo3(signature = (y, x=None))]
-    fn tell(&mut self, y: f64, x: Option<&Bound<'_, PyAny>>) -> PyResult<()> {
+    fn tell(&self, py: Python<'_>, y: f64, x: Option<&Bound<'_, PyAny>>) -> PyResult<()> {
         let x = match x {
-            Some(x) => convert::point(x, "x")?,
-            None => match self.inner.open_step() {
+            Some(x) => Some(convert::point(x, "x")?),
+            None => None,
+        };
+        let mut inner = self.lock(py)?;
+        let x = match x {
+            Some(x) => x,
+            None => match inner.open_step() {
                 Some(Step::Evaluate { x, .. }) => x,
                 _ => Vec::new(),
             },
         };
-        self.inner.tell(&x, y).map_err(errors::session)
+        inner.tell(&x, y).map_err(errors::session)
     }
 
     /// Runs episodes until the session has completed `budget` in all (a resumed session runs
@@ -316,7 +348,7 @@ impl PyInteractiveSession {
     /// `InteractiveSession.from_state(open(path).read())` resumes at the last of them.
     #[pyo3(signature = (objective, dm=None, *, budget, callback=None, checkpoint=None))]
     fn run(
-        &mut self,
+        &self,
         py: Python<'_>,
         objective: &Bound<'_, PyAny>,
         dm: Option<&Bound<'_, PyAny>>,
@@ -336,13 +368,14 @@ impl PyInteractiveSession {
                 "objective must be a callable f(x) -> float or an ibo.tasks.Task",
             ));
         };
+        let mut held = self.lock(py)?;
         let mut simulated_origin: Option<PyRefMut<'_, PySimulatedDecisionMaker>> = None;
         let mut dm = match dm {
-            None if self.inner.mode().is_interactive() => {
+            None if held.mode().is_interactive() => {
                 return Err(PyValueError::new_err(format!(
                     "the {} mode asks a decision maker: pass dm= (an ibo.SimulatedDecisionMaker \
                      or a callable dm(query) -> feedback)",
-                    self.inner.mode()
+                    held.mode()
                 )))
             }
             None => RunDecisionMaker::None(ibo_interactive::decision_maker::NoDecisionMaker),
@@ -367,10 +400,10 @@ impl PyInteractiveSession {
         };
         let mut checkpoint = checkpoint.map(|path| Checkpoint { path });
         if let Some(checkpoint) = &checkpoint {
-            checkpoint.write(&self.inner).map_err(|message| IboError::new_err(message))?;
+            checkpoint.write(&held).map_err(|message| IboError::new_err(message))?;
         }
         let mut watcher = Watcher { callback, episodes: Vec::new(), error: None };
-        let session = &mut self.inner;
+        let session: &mut InteractiveOptimizer = &mut held;
         let result = py.detach(|| {
             let mut observers: Vec<&mut dyn Observer> = Vec::new();
             if let Some(checkpoint) = checkpoint.as_mut() {
@@ -403,7 +436,7 @@ impl PyInteractiveSession {
                 let note = format!(
                     "ibo: {}; the session keeps the {} episodes told before it",
                     errors::message(&error),
-                    self.inner.episode()
+                    held.episode()
                 );
                 add_note(py, &python_error, &note);
                 Err(python_error)
@@ -414,81 +447,82 @@ impl PyInteractiveSession {
 
     /// 0-based index of the current (or next) episode = completed episodes.
     #[getter]
-    fn episode(&self) -> usize {
-        self.inner.episode()
+    fn episode(&self, py: Python<'_>) -> PyResult<usize> {
+        Ok(self.lock(py)?.episode())
     }
 
     /// `"baseline"`, `"preference"`, `"shaping"` or `"mixture"`.
     #[getter]
-    fn mode(&self) -> &'static str {
-        self.inner.mode().name()
+    fn mode(&self, py: Python<'_>) -> PyResult<&'static str> {
+        Ok(self.lock(py)?.mode().name())
     }
 
     /// Where each episode's point came from: `"init"`, `"bo"` or `"dm"`.
     #[getter]
-    fn sources(&self) -> Vec<&'static str> {
-        self.inner.sources().iter().map(|s| s.name()).collect()
+    fn sources(&self, py: Python<'_>) -> PyResult<Vec<&'static str>> {
+        Ok(self.lock(py)?.sources().iter().map(|s| s.name()).collect())
     }
 
     /// Episodes in which the DM was asked and skipped.
     #[getter]
-    fn skipped(&self) -> Vec<usize> {
-        self.inner.skipped().to_vec()
+    fn skipped(&self, py: Python<'_>) -> PyResult<Vec<usize>> {
+        Ok(self.lock(py)?.skipped().to_vec())
     }
 
     /// Number of answered queries (episodes whose point came from the DM).
     #[getter]
-    fn interactions(&self) -> usize {
-        self.inner.proposal().interactions()
+    fn interactions(&self, py: Python<'_>) -> PyResult<usize> {
+        Ok(self.lock(py)?.proposal().interactions())
     }
 
     /// The told points, a numpy array of shape `(n, d)`.
     #[getter(X)]
     fn points<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        crate::optimizer::points(py, self.inner.optimizer())
+        crate::optimizer::points(py, self.lock(py)?.optimizer())
     }
 
     /// The told values, a numpy array of shape `(n,)`.
     #[getter]
     fn y<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        crate::optimizer::values(py, self.inner.optimizer())
+        crate::optimizer::values(py, self.lock(py)?.optimizer())
     }
 
     /// The best observation `(x, y)`, or `None`.
     #[getter]
     fn best<'py>(&self, py: Python<'py>) -> PyResult<Option<(Bound<'py, PyAny>, f64)>> {
-        crate::optimizer::best(py, self.inner.optimizer())
+        crate::optimizer::best(py, self.lock(py)?.optimizer())
     }
 
     /// `[(lower, upper), ...]`.
     #[getter]
-    fn bounds(&self) -> Vec<(f64, f64)> {
-        convert::bounds(self.inner.optimizer().space())
+    fn bounds(&self, py: Python<'_>) -> PyResult<Vec<(f64, f64)>> {
+        Ok(convert::bounds(self.lock(py)?.optimizer().space()))
     }
 
     /// The parameters' names.
     #[getter]
-    fn names(&self) -> Vec<String> {
-        convert::names(self.inner.optimizer().space())
+    fn names(&self, py: Python<'_>) -> PyResult<Vec<String>> {
+        Ok(convert::names(self.lock(py)?.optimizer().space()))
     }
 
     /// The PEI proposal's mean and variance per dimension (unit-cube units), two numpy arrays.
     #[getter]
     fn proposal<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
-        let proposal = self.inner.proposal();
+        let inner = self.lock(py)?;
+        let proposal = inner.proposal();
         Ok((array1(py, proposal.mean())?, array1(py, proposal.variance())?))
     }
 
     /// A copy of the BO optimizer inside the session (observations, best, predict).
     #[getter]
-    fn optimizer(&self) -> PyOptimizer {
-        PyOptimizer::new_from(self.inner.optimizer().clone())
+    fn optimizer(&self, py: Python<'_>) -> PyResult<PyOptimizer> {
+        Ok(PyOptimizer::new_from(self.lock(py)?.optimizer().clone()))
     }
 
     /// The whole state as a JSON string, the same form as Rust's
     /// `serde_json::to_string(&InteractiveOptimizer)`: `from_state` resumes at the same step.
-    fn state(&self) -> String {
-        serde_json::to_string(&self.inner).expect("a session serializes")
+    fn state(&self, py: Python<'_>) -> PyResult<String> {
+        Ok(serde_json::to_string(&*self.lock(py)?).expect("a session serializes"))
     }
 
     /// The session saved by `state()` (in Python or Rust); anything else raises `ValueError`.
@@ -499,23 +533,24 @@ impl PyInteractiveSession {
 
     fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
         let function = py.import("ibo._ibo")?.getattr("_session_from_state")?;
-        Ok((function, (self.state(),)))
+        Ok((function, (self.state(py)?,)))
     }
 
-    fn __repr__(&self) -> String {
-        format!(
+    fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
+        let inner = self.lock(py)?;
+        Ok(format!(
             "InteractiveSession(mode={:?}, dim={}, episode={})",
-            self.inner.mode().name(),
-            self.inner.optimizer().space().dim(),
-            self.inner.episode()
-        )
+            inner.mode().name(),
+            inner.optimizer().space().dim(),
+            inner.episode()
+        ))
     }
 }
 
 fn session_from_state(state: &str) -> PyResult<PyInteractiveSession> {
     let inner: InteractiveOptimizer =
         serde_json::from_str(state).map_err(|e| errors::state("InteractiveSession", e))?;
-    Ok(PyInteractiveSession { inner })
+    Ok(PyInteractiveSession::of(inner))
 }
 
 /// Unpickles an `InteractiveSession` (the target of its `__reduce__`).
