@@ -10,6 +10,7 @@ mod optimize;
 mod progress;
 mod ros2;
 mod serve;
+mod signals;
 
 use clap::{Parser, Subcommand};
 

@@ -319,6 +319,7 @@ fn setup(args: &OptimizeArgs) -> Result<Setup> {
         Problem::Function(f) => Evaluator::One(Box::new(FunctionObjective(f))),
         Problem::Command(command) => {
             let timeout = positive_seconds(args.objective_timeout, "--objective-timeout")?;
+            crate::signals::end_objective_commands_on_signals();
             if args.workers > 1 {
                 let workers = CommandWorkers::spawn(&command, args.workers, timeout)
                     .context("--objective-cmd")?;

@@ -138,3 +138,56 @@ fn every_failing_objective_ends_the_run_with_its_cause() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// SIGTERM (and Ctrl-C's SIGINT, handled alike) to `ibo optimize` ends the objective
+/// command's whole process group with it: the command runs in a group of its own, which a
+/// terminal's signal does not reach, and a background process it started outlived ibo. ibo
+/// exits with 128 + 15, and the lines it printed before stay.
+#[cfg(unix)]
+#[test]
+fn a_terminated_run_ends_the_objective_commands_processes() {
+    use std::io::{BufRead, BufReader};
+    use std::process::Stdio;
+    let dir = std::env::temp_dir().join(format!("ibo-cli-sigterm-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let pid_file = dir.join("background.pid");
+    let command = format!(
+        "sleep 300 & echo $! >> {}; while read line; do sleep 0.2; echo '{{\"y\": 1.5}}'; done",
+        pid_file.display()
+    );
+    for workers in ["1", "2"] {
+        let _ = std::fs::remove_file(&pid_file);
+        let mut run = ibo()
+            .args(["optimize", "--objective-cmd", &command, "--bounds", "0:1,0:1"])
+            .args(["--budget", "50", "--workers", workers, "--json"])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        let mut lines = BufReader::new(run.stdout.take().unwrap()).lines();
+        let first = lines.next().expect("a first evaluation").unwrap();
+        assert!(first.contains("\"y\":1.5"), "{first}");
+        let pids: Vec<i32> = std::fs::read_to_string(&pid_file)
+            .unwrap()
+            .lines()
+            .map(|l| l.trim().parse().unwrap())
+            .collect();
+        let status = Command::new("kill").args(["-TERM", &run.id().to_string()]).status();
+        assert!(status.unwrap().success());
+        let exit = run.wait().unwrap();
+        assert_eq!(exit.code(), Some(143), "workers {workers}: {exit:?}");
+        for pid in pids {
+            let gone = (0..100).any(|_| {
+                let alive = std::fs::read_to_string(format!("/proc/{pid}/stat"))
+                    .is_ok_and(|stat| !stat.contains(") Z "));
+                if alive {
+                    std::thread::sleep(std::time::Duration::from_millis(20));
+                }
+                !alive
+            });
+            assert!(gone, "workers {workers}: the command's background process {pid} outlived ibo");
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

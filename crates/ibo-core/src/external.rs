@@ -25,6 +25,7 @@ use std::collections::VecDeque;
 use std::fmt;
 use std::io::{BufRead, BufReader, Read, Write};
 use std::process::{Child, ChildStdin, Command, ExitStatus, Stdio};
+use std::sync::atomic::{AtomicU32, Ordering};
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError, TryRecvError};
 use std::sync::{Arc, Mutex};
 use std::thread::{self, JoinHandle};
@@ -258,9 +259,11 @@ impl ExternalObjective {
                  sh is on PATH"
             ))
         })?;
+        track_group(child.id());
         let (Some(stdin), Some(stdout), Some(stderr)) =
             (child.stdin.take(), child.stdout.take(), child.stderr.take())
         else {
+            untrack_group(child.id());
             let _ = child.kill();
             let _ = child.wait();
             return Err(start("the objective command started without the requested pipes"));
@@ -480,6 +483,7 @@ impl ExternalObjective {
             match self.child.try_wait() {
                 Ok(Some(status)) => {
                     self.reaped = true;
+                    untrack_group(self.child.id());
                     return Some(status);
                 }
                 Ok(None) if Instant::now() < deadline => thread::sleep(Duration::from_millis(10)),
@@ -495,6 +499,7 @@ impl ExternalObjective {
         let _ = self.child.kill();
         let _ = self.child.wait();
         self.reaped = true;
+        untrack_group(self.child.id());
     }
 
     /// Gives the stderr thread up to 0.5 s to read what the (exited) command wrote last.
@@ -542,6 +547,40 @@ impl Objective for ExternalObjective {
 impl Drop for ExternalObjective {
     fn drop(&mut self) {
         self.shutdown();
+    }
+}
+
+/// The process groups of the objective commands not yet reaped (0: a free slot), for
+/// [`kill_live_groups`]. Commands beyond the slots are not tracked.
+static LIVE_GROUPS: [AtomicU32; TRACKED_GROUPS] = [const { AtomicU32::new(0) }; TRACKED_GROUPS];
+
+/// Objective commands alive at once that [`kill_live_groups`] can reach.
+const TRACKED_GROUPS: usize = 1024;
+
+fn track_group(id: u32) {
+    for slot in &LIVE_GROUPS {
+        if slot.compare_exchange(0, id, Ordering::SeqCst, Ordering::SeqCst).is_ok() {
+            return;
+        }
+    }
+}
+
+fn untrack_group(id: u32) {
+    for slot in &LIVE_GROUPS {
+        let _ = slot.compare_exchange(id, 0, Ordering::SeqCst, Ordering::SeqCst);
+    }
+}
+
+/// Kills the process group of every objective command this process started and has not yet
+/// reaped. Async-signal-safe (atomic loads and `kill(2)`): a program's handler of SIGINT or
+/// SIGTERM calls it before it exits, since the commands run in process groups of their own,
+/// which a terminal's Ctrl-C does not reach.
+pub fn kill_live_groups() {
+    for slot in &LIVE_GROUPS {
+        let id = slot.load(Ordering::SeqCst);
+        if id != 0 {
+            kill_group(id);
+        }
     }
 }
 

@@ -477,7 +477,9 @@ impl Optimizer {
     /// [`CandidateSampler::explore`]).
     pub fn all_values_equal(&self) -> bool {
         match self.observations.split_first() {
-            Some((first, rest)) if !rest.is_empty() => rest.iter().all(|o| o.y == first.y),
+            Some((first, rest)) if !rest.is_empty() => {
+                rest.iter().all(|o| o.y.total_cmp(&first.y).is_eq())
+            }
             _ => false,
         }
     }

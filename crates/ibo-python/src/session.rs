@@ -400,7 +400,7 @@ impl PyInteractiveSession {
         };
         let mut checkpoint = checkpoint.map(|path| Checkpoint { path });
         if let Some(checkpoint) = &checkpoint {
-            checkpoint.write(&held).map_err(|message| IboError::new_err(message))?;
+            checkpoint.write(&held).map_err(IboError::new_err)?;
         }
         let mut watcher = Watcher { callback, episodes: Vec::new(), error: None };
         let session: &mut InteractiveOptimizer = &mut held;
