@@ -286,3 +286,20 @@ def test_worker_threads_tell_while_the_main_thread_asks():
             pool.submit(f, x).add_done_callback(tell_when_done(x))
     assert errors == []
     assert len(opt) == 40 and opt.pending.shape[0] == 0
+
+
+def test_points_told_as_float32_are_the_asked_ones():
+    """A float32 pipeline (torch, a robot controller) tells the asked points cast to float32:
+    they are no longer pending, so later asks are not kept away from them. (At a tolerance of
+    1e-9 of the range 36 of the 40 stayed pending and the best value after 40 evaluations was
+    5.5e-4 against 3.1e-8.)"""
+    opt = ibo.Optimizer([(-2.0, 2.0)] * 3, direction="minimize", seed=0)
+    for _ in range(40):
+        x = opt.ask().astype(np.float32)
+        opt.tell(x, float(((x.astype(np.float64) - 0.5) ** 2).sum()))
+    assert opt.pending.shape[0] == 0
+    assert opt.best[1] < 1e-4
+    session = ibo.InteractiveSession([(-2.0, 2.0)] * 2, mode="baseline", seed=0)
+    step = session.next_step()
+    session.tell(1.0, x=np.round(step.x, 6))
+    assert session.episode == 1 and session.X[0].tolist() == step.x.tolist()

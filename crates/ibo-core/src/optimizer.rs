@@ -649,7 +649,7 @@ impl Optimizer {
         &self.pending
     }
 
-    /// Whether `x` is pending (within [`DUPLICATE_TOLERANCE`] of an asked point in the unit cube,
+    /// Whether `x` is pending (within [`PENDING_TOLERANCE`] of an asked point in the unit cube,
     /// in every coordinate).
     pub fn is_pending(&self, x: &[f64]) -> bool {
         self.pending_index(x).is_some()
@@ -680,7 +680,7 @@ impl Optimizer {
         }
     }
 
-    /// The oldest pending point within [`DUPLICATE_TOLERANCE`] of `x` in the unit cube.
+    /// The oldest pending point within [`PENDING_TOLERANCE`] of `x` in the unit cube.
     fn pending_index(&self, x: &[f64]) -> Option<usize> {
         if x.len() != self.config.space.dim() {
             return None;
@@ -692,7 +692,7 @@ impl Optimizer {
                 .to_unit(p)
                 .iter()
                 .zip(&u)
-                .all(|(a, b)| (a - b).abs() <= DUPLICATE_TOLERANCE)
+                .all(|(a, b)| (a - b).abs() <= PENDING_TOLERANCE)
         })
     }
 
@@ -718,10 +718,11 @@ impl Optimizer {
     }
 
     /// Records an observation. `x` may be any point inside the bounds (asked or not); `y` must
-    /// be finite. If `x` is a pending point (within [`DUPLICATE_TOLERANCE`] of the unit cube in
-    /// every coordinate of an asked one), it is no longer pending; a point told other than as
-    /// asked (rounded, clipped) leaves the asked one pending: [`Optimizer::abandon`] it. On
-    /// error nothing changes.
+    /// be finite. If `x` is a pending point (within [`PENDING_TOLERANCE`] of the unit cube in
+    /// every coordinate of an asked one: a float32 cast or a rounding to 6 decimals is
+    /// absorbed), it is no longer pending, and `x` as told is recorded; a point told farther
+    /// from the asked one (clipped, rounded coarsely) leaves that one pending:
+    /// [`Optimizer::abandon`] it. On error nothing changes.
     pub fn tell(&mut self, x: &[f64], y: f64) -> Result<()> {
         self.config.space.check(x)?;
         if !y.is_finite() {
@@ -958,6 +959,13 @@ pub const DEFAULT_REFIT_GROWTH: f64 = 0.02;
 /// 60 evaluations; docs/results/workers.md) among 1e-3, 0.02, 0.05 and 0.1: 0.02 gave the
 /// smallest geometric mean of the regret ratios to sequential on both schedules.
 pub const PENDING_SEPARATION: f64 = 0.02;
+
+/// A told point closer than this to a pending one in every unit-cube coordinate (a fraction of
+/// each parameter's range) is that pending point's result. It absorbs a point cast to float32
+/// (an error of at most 6e-8 of its magnitude, so within the tolerance while the magnitude is
+/// at most 16 ranges) or rounded to 6 decimals in a range of at least 0.5; at 1e-9, such a
+/// point stayed pending and every later ask kept away from the best region.
+pub const PENDING_TOLERANCE: f64 = 1e-6;
 
 /// Two points closer than this in every unit-cube coordinate are the same observation.
 pub const DUPLICATE_TOLERANCE: f64 = 1e-9;

@@ -127,3 +127,30 @@ fn an_empty_batch_changes_nothing_and_an_abandoned_batch_leaves_no_pending_point
     }
     assert!(opt.pending().is_empty());
 }
+
+/// A point told as a float32 cast or rounded to 6 decimals of the asked one is that point's
+/// result: it is no longer pending and the told x is recorded. One told 1e-4 of the range
+/// away (clipped, coarsely rounded) leaves the asked one pending. On Branin's box ([-5, 10] x
+/// [0, 15]), at 1e-9 every float32 cast stayed pending.
+#[test]
+fn a_point_told_as_float32_or_rounded_is_the_asked_one() {
+    let (mut opt, f) = branin_optimizer(6, PendingFantasy::Believer);
+    let mut differing = 0;
+    for round in 0..20 {
+        let x = opt.ask().unwrap();
+        let told: Vec<f64> = if round % 2 == 0 {
+            x.iter().map(|&v| f64::from(v as f32)).collect()
+        } else {
+            x.iter().map(|&v| (v * 1e6).round() / 1e6).collect()
+        };
+        differing += usize::from(told != x); // an ask on a bound is a round number
+        opt.tell(&told, f(&told)).unwrap();
+        assert!(opt.pending().is_empty(), "round {round}: {x:?} told as {told:?} stays pending");
+        assert_eq!(opt.observations().last().unwrap().x, told);
+    }
+    assert!(differing >= 15, "only {differing} of 20 told points differ from the asked ones");
+    let x = opt.ask().unwrap();
+    let off = [x[0] + 15.0 * 1e-4, x[1]];
+    opt.tell(&off, f(&off)).unwrap();
+    assert_eq!(opt.pending(), [x]);
+}

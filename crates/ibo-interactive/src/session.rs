@@ -77,9 +77,11 @@ use std::fmt;
 /// ([`Rng::stream`]), so that the metric never shares draws with the optimizer.
 pub const METRIC_STREAM: u64 = 0x4d45_5452_4943; // "METRIC"
 
-/// A told point may differ from the handed-out one by this fraction of each parameter's range
-/// (JSON round trips are exact; this only absorbs a front end's own unit conversions).
-pub const POINT_TOLERANCE: f64 = 1e-9;
+/// A told point may differ from the handed-out one by this fraction of each parameter's range:
+/// the optimizer's [`ibo_core::optimizer::PENDING_TOLERANCE`] (JSON round trips are exact; it
+/// absorbs a front end's unit conversions, float32 casts and roundings to 6 decimals). The
+/// handed-out point is recorded.
+pub const POINT_TOLERANCE: f64 = ibo_core::optimizer::PENDING_TOLERANCE;
 
 /// Where an episode's point came from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]

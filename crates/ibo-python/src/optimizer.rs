@@ -191,10 +191,10 @@ impl PyOptimizer {
     }
 
     /// Records that `x` (length `d`, inside the bounds) has the finite value `y`. Any point
-    /// can be told, asked or not, in any order; an asked point told as asked (to within 1e-9
-    /// of the range in every coordinate) is no longer pending. A point told other than as
-    /// asked (rounded, clipped) leaves the asked one pending: `abandon` it. On an error nothing
-    /// changes.
+    /// can be told, asked or not, in any order; an asked point told as asked (to within 1e-6
+    /// of the range in every coordinate, which absorbs a float32 cast or a rounding to 6
+    /// decimals) is no longer pending. A point told farther from the asked one (clipped,
+    /// rounded coarsely) leaves that one pending: `abandon` it. On an error nothing changes.
     fn tell(&self, py: Python<'_>, x: &Bound<'_, PyAny>, y: f64) -> PyResult<()> {
         let x = point(x, "x")?;
         self.lock(py).tell(&x, y).map_err(errors::core)
