@@ -256,8 +256,9 @@ fn standardization(values: &[f64]) -> (f64, f64) {
     // Work in units of a power of two near the largest magnitude: dividing by it is exact, so
     // the targets are bit for bit those of the values times any power of two, and neither the
     // sums nor the squares overflow or underflow, from 1e-300 to 1e300.
+    // (log2 of the largest floats rounds to 1024, whose power of two overflows: at most 2^1023.)
     let unit = if largest > 0.0 && largest.is_finite() {
-        2f64.powi(largest.log2().floor() as i32)
+        2f64.powi((largest.log2().floor() as i32).min(f64::MAX_EXP - 1))
     } else {
         1.0
     };

@@ -271,6 +271,21 @@ fn constant_and_huge_values_do_not_abort() {
     }
     let wide = Space::from_bounds(&[(-1e308, 1e308)]);
     assert!(wide.unwrap_err().to_string().contains("finite width"));
+    // One penalty of the largest float among ordinary values (log2 of it rounds to 1024, and
+    // the standardization's unit 2^1024 overflowed: every target was NaN and every later ask
+    // failed).
+    let mut c = OptimizerConfig::new(Space::from_bounds(&[(0.0, 1.0), (0.0, 1.0)]).unwrap());
+    c.direction = Direction::Minimize;
+    let mut opt = Optimizer::new(c).unwrap();
+    for i in 0..12 {
+        let x = [((i * 7) % 12) as f64 / 12.0, ((i * 5) % 12) as f64 / 12.0];
+        opt.tell(&x, if i == 5 { f64::MAX } else { x[0] + x[1] }).unwrap();
+    }
+    for _ in 0..3 {
+        let x = opt.ask().unwrap();
+        opt.tell(&x, x[0] + x[1]).unwrap();
+    }
+    assert!(opt.predict(&[vec![0.5, 0.5]]).unwrap()[0].0.is_finite());
 }
 
 /// On a flat objective no ask repeats an observation (46 of 60 asks used to re-evaluate the
