@@ -143,6 +143,8 @@ def main():
               f"{np.exp(np.median(values)):.3f}, worst {np.exp(max(values)):.2f}, "
               f"{within}/{len(values)} functions within 1.3")
     print(f"smallest distance between two points in flight at once (unit cube): {closest:.3g}")
+    if pool:
+        pool.shutdown()
 
 
 if __name__ == "__main__":
