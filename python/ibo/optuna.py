@@ -13,15 +13,15 @@ studies only.
 
 Within one study, trials are told to one ibo optimizer in the order they complete, so a
 sequential study asks exactly the points ``ibo.Optimizer`` would. A trial's point is pending
-while the trial runs (with ``n_jobs > 1`` later asks keep away from it); a trial that is pruned
-or fails gives its point up (``Optimizer.abandon``). The sampler may be shared by the threads of
-``study.optimize(..., n_jobs=N)``.
+while the trial runs (with ``n_jobs > 1`` later asks keep away from it); when it ends, its point
+is given up (``Optimizer.abandon``) and, if it completed, its parameters are told at the next
+ask. The sampler may be shared by the threads of ``study.optimize(..., n_jobs=N)``.
 """
 
 import math
 import threading
 import warnings
-from typing import Any, Dict, List, Optional, Sequence, Tuple
+from typing import Any, Dict, List, Optional, Sequence, Set, Tuple
 
 try:
     import optuna
@@ -91,7 +91,7 @@ class IboSampler(BaseSampler):
         self._space = IntersectionSearchSpace()
         self._warned: set = set()
         # (study id, parameter names, told trial numbers, optimizer)
-        self._cache: Optional[Tuple[Any, Tuple[str, ...], List[int], Optimizer]] = None
+        self._cache: Optional[Tuple[Any, Tuple[str, ...], Set[int], Optimizer]] = None
         # trial number -> (the optimizer that asked, the asked point), while the trial runs
         self._asked: Dict[int, Tuple[Optimizer, Any]] = {}
         self._lock = threading.Lock()
@@ -119,13 +119,17 @@ class IboSampler(BaseSampler):
                    space: Dict[str, BaseDistribution],
                    trials: Sequence[FrozenTrial]) -> Optimizer:
         key = (study._study_id, names)
-        told = [t.number for t in trials]
         if self._cache is not None:
-            cached_key, cached_names, cached_told, optimizer = self._cache
-            if (cached_key, cached_names) == (key, names) and told[: len(cached_told)] == cached_told:
-                for t in trials[len(cached_told):]:
+            cached_key, cached_names, told, optimizer = self._cache
+            if (cached_key, cached_names) == (key, names):
+                # Trials may complete in any order (n_jobs > 1): tell the ones not told yet,
+                # in the order they completed.
+                new = [t for t in trials if t.number not in told]
+                new.sort(key=lambda t: (t.datetime_complete is None, t.datetime_complete,
+                                        t.number))
+                for t in new:
                     optimizer.tell(self._point(t, names, space), float(t.value))
-                self._cache = (key, names, told, optimizer)
+                    told.add(t.number)
                 return optimizer
         direction = "minimize" if study.direction == StudyDirection.MINIMIZE else "maximize"
         optimizer = Optimizer(
@@ -138,7 +142,7 @@ class IboSampler(BaseSampler):
         )
         for t in trials:
             optimizer.tell(self._point(t, names, space), float(t.value))
-        self._cache = (key, names, told, optimizer)
+        self._cache = (key, names, {t.number for t in trials}, optimizer)
         return optimizer
 
     @staticmethod
@@ -170,11 +174,10 @@ class IboSampler(BaseSampler):
                     values: Optional[Sequence[float]]) -> None:
         with self._lock:
             asked = self._asked.pop(trial.number, None)
-            told = (state == TrialState.COMPLETE and values is not None
-                    and all(math.isfinite(v) for v in values))
-            # A completed trial is told at the next ask (in completion order); any other
-            # gives its point up, so later asks no longer fantasize it.
-            if asked is not None and not told:
+            # The asked point is no longer pending: a completed trial's point (as its params
+            # say, which an enqueued trial may have set otherwise) is told at the next ask,
+            # and any other trial gives its point up.
+            if asked is not None:
                 optimizer, x = asked
                 try:
                     optimizer.abandon(x)

@@ -91,15 +91,16 @@ def test_failed_and_pruned_trials_are_not_told():
     complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
     assert len(complete) < 16
     assert abs(study.best_params["x"] - 0.25) < 0.05
-    # The pruned and failed trials gave their points up: nothing stays pending for later asks
-    # to keep away from. (The last completed trial is told at the next ask.)
+    # Every ended trial gave its point up: nothing stays pending for later asks to keep away
+    # from. (The last completed trial is told at the next ask.)
     optimizer = sampler._cache[3]
-    assert optimizer.pending.shape[0] == 1 and len(optimizer) == len(complete) - 1
+    assert optimizer.pending.shape[0] == 0 and len(optimizer) == len(complete) - 1
 
 
 def test_a_study_with_two_threads_tells_every_completed_trial():
-    """study.optimize(n_jobs=2): both threads ask and tell the one optimizer; every completed
-    trial is told once, and none stays pending after the study."""
+    """study.optimize(n_jobs=2): both threads ask and tell the one optimizer, which is never
+    rebuilt although trials complete out of order (a rebuilt one asked design point 0 again);
+    every completed trial is told once, no point is asked twice, and none stays pending."""
     def objective(trial):
         x = trial.suggest_float("x", -1.0, 1.0)
         y = trial.suggest_float("y", -1.0, 1.0)
@@ -109,10 +110,17 @@ def test_a_study_with_two_threads_tells_every_completed_trial():
 
     sampler = ibo.optuna.IboSampler(seed=3, n_startup_trials=6)
     study = optuna.create_study(sampler=sampler)
-    study.optimize(objective, n_trials=30, n_jobs=2)
+    optimizers = set()
+    study.optimize(objective, n_trials=30, n_jobs=2,
+                   callbacks=[lambda s, t: optimizers.add(id(sampler._cache[3]))
+                              if sampler._cache else None])
     complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
     assert len(study.trials) == 30 and len(complete) == 24
+    assert len(optimizers) == 1
+    points = {(t.params["x"], t.params["y"]) for t in study.trials}
+    assert len(points) == 30
     # One more ask tells every completed trial; then only that ask is pending.
+    assert sampler._cache[3].pending.shape[0] == 0
     sampler.sample_relative(study, study.ask(), sampler.infer_relative_search_space(study, None))
     optimizer = sampler._cache[3]
     assert len(optimizer) == 24, len(optimizer)

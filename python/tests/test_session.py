@@ -320,4 +320,32 @@ def test_threads_share_a_session_of_episodes_in_flight():
     stop.set()
     watcher.join()
     assert errors == []
-    assert session.episode + len(session.in_flight) >= 25 and len(session.y) == session.episode
+    # Every told value is that of its own point, and no point was handed out twice.
+    assert [sphere(x) for x in session.X] == session.y.tolist()
+    assert len({tuple(x) for x in session.X}) == session.episode >= 22
+
+
+def test_a_thread_waiting_for_a_running_session_can_be_interrupted():
+    """The main thread reads a session that another thread's run() holds: it waits, and
+    Ctrl-C (SIGINT) interrupts the wait with KeyboardInterrupt instead of after the run."""
+    import os
+    import signal
+    import threading
+
+    session = ibo.InteractiveSession([(-2.0, 2.0)] * 2, mode="baseline", seed=3)
+    started = threading.Event()
+
+    def slow(x):
+        started.set()
+        time.sleep(0.05)
+        return sphere(x)
+
+    runner = threading.Thread(target=lambda: session.run(slow, budget=40))
+    runner.start()
+    started.wait()
+    threading.Timer(0.2, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
+    with pytest.raises(KeyboardInterrupt):
+        session.episode
+    assert runner.is_alive()  # interrupted during the run (40 episodes of 0.05 s), not after
+    runner.join()
+    assert session.episode == 40

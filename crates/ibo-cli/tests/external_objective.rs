@@ -168,11 +168,21 @@ fn a_terminated_run_ends_the_objective_commands_processes() {
         let mut lines = BufReader::new(run.stdout.take().unwrap()).lines();
         let first = lines.next().expect("a first evaluation").unwrap();
         assert!(first.contains("\"y\":1.5"), "{first}");
-        let pids: Vec<i32> = std::fs::read_to_string(&pid_file)
-            .unwrap()
-            .lines()
-            .map(|l| l.trim().parse().unwrap())
-            .collect();
+        // Every copy of the command has started its background process.
+        let copies: usize = workers.parse().unwrap();
+        let mut pids: Vec<i32> = Vec::new();
+        for _ in 0..250 {
+            pids = std::fs::read_to_string(&pid_file)
+                .unwrap_or_default()
+                .lines()
+                .filter_map(|l| l.trim().parse().ok())
+                .collect();
+            if pids.len() == copies {
+                break;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+        assert_eq!(pids.len(), copies, "workers {workers}: background pids {pids:?}");
         let status = Command::new("kill").args(["-TERM", &run.id().to_string()]).status();
         assert!(status.unwrap().success());
         let exit = run.wait().unwrap();

@@ -496,10 +496,12 @@ impl ExternalObjective {
     /// the shell. Only called while the shell is not yet reaped, so its pid is still ours.
     fn kill(&mut self) {
         kill_group(self.child.id());
+        // Untracked before the shell is reaped: once reaped, its pid (the group's id) may be
+        // reused, and a signal handler must not kill that.
+        untrack_group(self.child.id());
         let _ = self.child.kill();
         let _ = self.child.wait();
         self.reaped = true;
-        untrack_group(self.child.id());
     }
 
     /// Gives the stderr thread up to 0.5 s to read what the (exited) command wrote last.

@@ -412,8 +412,9 @@ impl Optimizer {
     /// with the default output warping) this point's median regret at 30 / 60 / 100 evaluations
     /// was 1.15 / 1.02 / 0.98 times the best observation's on Branin with 2 % noise and 1.14 /
     /// 0.92 / 0.81 on Hartmann-6 with 5 %, but 1.0 / 3.7 / 24 times on noiseless Branin and 1.0
-    /// / 1.4 / 4.3 on six-hump camel. Before the first fit (in the initial
-    /// design), or if the model cannot be rebuilt, it is the best observation with its value.
+    /// / 1.4 / 4.3 on six-hump camel. Before the first fit (in the initial design, or while
+    /// every told value is equal), or if the model cannot be rebuilt, it is the best
+    /// observation with its value.
     /// `None` before the first tell.
     pub fn recommend(&mut self) -> Option<Recommendation> {
         let best = self.best()?.clone();
@@ -438,8 +439,8 @@ impl Optimizer {
     /// from the data. With [`PriorMean::Constant`] and [`PriorMean::Alternating`] it is the
     /// fitted constant, with [`PriorMean::Zero`] the zero of the standardized (and warped)
     /// values, about the average of the told values. Under `Alternating` every other ask is
-    /// chosen as if it were the latter. `None` before the first fit (in the initial design) or
-    /// if the model cannot be rebuilt.
+    /// chosen as if it were the latter. `None` before the first fit (in the initial design, or
+    /// while every told value is equal) or if the model cannot be rebuilt.
     pub fn prior_mean_value(&mut self) -> Option<f64> {
         self.hyperparameters.as_ref()?;
         let model = self.current_model().ok()?;
@@ -477,9 +478,9 @@ impl Optimizer {
     /// [`CandidateSampler::explore`]).
     pub fn all_values_equal(&self) -> bool {
         match self.observations.split_first() {
-            Some((first, rest)) if !rest.is_empty() => {
-                rest.iter().all(|o| o.y.total_cmp(&first.y).is_eq())
-            }
+            // Exactly equal (0.0 and -0.0 too): any difference is something to model.
+            #[allow(clippy::float_cmp)]
+            Some((first, rest)) if !rest.is_empty() => rest.iter().all(|o| o.y == first.y),
             _ => false,
         }
     }
@@ -507,6 +508,13 @@ impl Optimizer {
             // until a value differs (a robot that fails everywhere but in a small region).
             let mut rng = self.rng.clone();
             let u = sampler.explore(self.design_asked, &self.design_shift, &mut rng);
+            // A sampler's draw may repeat a told point or come within PENDING_SEPARATION of a
+            // pending one (the design's continuation does not): then the first of its
+            // candidates that does neither.
+            let dim = self.config.space.dim();
+            let candidates = sampler.sample(EXPLORE_FALLBACKS, dim, &mut rng);
+            let order: Vec<usize> = (0..EXPLORE_FALLBACKS).collect();
+            let u = self.unobserved(u, &candidates, &order, dim, &[]);
             self.rng = rng;
             self.design_asked += 1;
             let x = self.config.space.from_unit(&u);
@@ -750,8 +758,9 @@ impl Optimizer {
     }
 
     /// Posterior mean and standard deviation of the objective (user units and sign) at each
-    /// point of `points` (user units). Needs at least one observation and a fitted model (any
-    /// ask after the initial design fits one); before that, uses the default hyperparameters.
+    /// point of `points` (user units). Needs at least one observation. Uses the last fit's
+    /// hyperparameters (an ask after the initial design fits them, unless every told value is
+    /// equal); before the first fit, the default ones.
     /// With an [`OutputWarping`] the GP's mean maps back to the objective's posterior median,
     /// and its standard deviation to first order (times the slope of the inverse transform).
     pub fn predict(&mut self, points: &[Vec<f64>]) -> Result<Vec<(f64, f64)>> {
@@ -959,6 +968,10 @@ pub const DEFAULT_REFIT_GROWTH: f64 = 0.02;
 /// 60 evaluations; docs/results/workers.md) among 1e-3, 0.02, 0.05 and 0.1: 0.02 gave the
 /// smallest geometric mean of the regret ratios to sequential on both schedules.
 pub const PENDING_SEPARATION: f64 = 0.02;
+
+/// Candidates drawn for an exploring ask (all told values equal) whose point repeats a told
+/// one or comes too close to a pending one.
+const EXPLORE_FALLBACKS: usize = 64;
 
 /// A told point closer than this to a pending one in every unit-cube coordinate (a fraction of
 /// each parameter's range) is that pending point's result. It absorbs a point cast to float32

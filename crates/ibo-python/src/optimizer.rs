@@ -2,7 +2,7 @@
 
 use crate::convert::{self, array1, array2, point};
 use crate::errors;
-use crate::shared::{Held, Shared};
+use crate::shared::{Held, Shared, Wait};
 use ibo_core::{Acquisition, Direction, Kernel, Optimizer, OptimizerConfig, Space};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -104,9 +104,17 @@ impl PyOptimizer {
         Self { inner: Shared::new(inner) }
     }
 
-    /// The optimizer, once no other thread holds it (see [`Shared`]).
-    pub(crate) fn lock(&self, py: Python<'_>) -> Held<'_, Optimizer> {
-        self.inner.lock(py).expect("no Optimizer call calls back into Python while it holds it")
+    /// The optimizer, once no other thread holds it (see [`Shared`]). No call holds it while
+    /// it runs Python code, so re-entry can only come from a finalizer run by the garbage
+    /// collector during such a call: an error, not a wait for itself.
+    pub(crate) fn lock(&self, py: Python<'_>) -> PyResult<Held<'_, Optimizer>> {
+        self.inner.lock(py).map_err(|wait| match wait {
+            Wait::Reentered => errors::IboError::new_err(
+                "this Optimizer is in use by a call further up this thread (a finalizer or \
+                 callback ran during it); use it after that call returns",
+            ),
+            Wait::Interrupted(error) => error,
+        })
     }
 }
 
@@ -170,7 +178,7 @@ impl PyOptimizer {
     /// released while the model is fitted and the acquisition maximized. On an error nothing
     /// changes.
     fn ask<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let mut guard = self.lock(py);
+        let mut guard = self.lock(py)?;
         let inner: &mut Optimizer = &mut guard;
         let x = py.detach(|| inner.ask()).map_err(errors::core)?;
         drop(guard);
@@ -182,7 +190,7 @@ impl PyOptimizer {
     /// for pending points (see `pending_fantasy`), so the points are distinct. On an error
     /// nothing changes.
     fn ask_batch<'py>(&self, py: Python<'py>, q: usize) -> PyResult<Bound<'py, PyAny>> {
-        let mut guard = self.lock(py);
+        let mut guard = self.lock(py)?;
         let inner: &mut Optimizer = &mut guard;
         let points = py.detach(|| inner.ask_batch(q)).map_err(errors::core)?;
         let dim = guard.space().dim();
@@ -197,28 +205,32 @@ impl PyOptimizer {
     /// rounded coarsely) leaves that one pending: `abandon` it. On an error nothing changes.
     fn tell(&self, py: Python<'_>, x: &Bound<'_, PyAny>, y: f64) -> PyResult<()> {
         let x = point(x, "x")?;
-        self.lock(py).tell(&x, y).map_err(errors::core)
+        self.lock(py)?.tell(&x, y).map_err(errors::core)
     }
 
     /// Gives up the pending point `x` (its evaluation failed): later asks no longer count it.
     /// Raises `ValueError` if `x` is not pending.
     fn abandon(&self, py: Python<'_>, x: &Bound<'_, PyAny>) -> PyResult<()> {
         let x = point(x, "x")?;
-        self.lock(py).abandon(&x).map_err(errors::core)
+        self.lock(py)?.abandon(&x).map_err(errors::core)
     }
 
     /// The points asked and not yet told or abandoned, oldest first: shape `(k, d)`.
     #[getter]
     fn pending<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let inner = self.lock(py);
-        array2(py, inner.pending(), inner.space().dim())
+        let (rows, dim) = {
+            let inner = self.lock(py)?;
+            (inner.pending().to_vec(), inner.space().dim())
+        };
+        array2(py, &rows, dim)
     }
 
     /// The best observation as `(x, y)` (numpy array, float) in the optimizer's direction, or
     /// `None` before the first tell.
     #[getter]
     fn best<'py>(&self, py: Python<'py>) -> PyResult<Option<(Bound<'py, PyAny>, f64)>> {
-        best(py, &self.lock(py))
+        let found = best_of(&*self.lock(py)?);
+        best_object(py, found)
     }
 
     /// The told point whose posterior mean is best, as `(x, mean)` (numpy array, float; your
@@ -226,10 +238,10 @@ impl PyOptimizer {
     /// a report for noisy returns, where `best` is often a lucky draw. On a noiseless objective
     /// report `best`: the fit may take part of its roughness for noise (on noiseless Branin this
     /// point's median regret was 3.7 times `best`'s after 60 evaluations; on Hartmann-6 with 5 %
-    /// noise 0.92 times). In the initial design, before the first fit, it is `best`. `None`
-    /// before the first tell.
+    /// noise 0.92 times). Before the first fit (in the initial design, or while every told value
+    /// is equal) it is `best`. `None` before the first tell.
     fn recommend<'py>(&self, py: Python<'py>) -> PyResult<Option<(Bound<'py, PyAny>, f64)>> {
-        let mut guard = self.lock(py);
+        let mut guard = self.lock(py)?;
         let inner: &mut Optimizer = &mut guard;
         let recommendation = py.detach(|| inner.recommend());
         drop(guard);
@@ -239,51 +251,54 @@ impl PyOptimizer {
     /// The told points, a numpy array of shape `(n, d)`.
     #[getter(X)]
     fn points<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        points(py, &self.lock(py))
+        let (rows, dim) = told_points(&*self.lock(py)?);
+        array2(py, &rows, dim)
     }
 
     /// The told values, a numpy array of shape `(n,)`.
     #[getter]
     fn y<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        values(py, &self.lock(py))
+        let values = told_values(&*self.lock(py)?);
+        array1(py, &values)
     }
 
     /// Number of told observations.
-    fn __len__(&self, py: Python<'_>) -> usize {
-        self.lock(py).observations().len()
+    fn __len__(&self, py: Python<'_>) -> PyResult<usize> {
+        Ok(self.lock(py)?.observations().len())
     }
 
     /// Number of parameters `d`.
     #[getter]
-    fn dim(&self, py: Python<'_>) -> usize {
-        self.lock(py).space().dim()
+    fn dim(&self, py: Python<'_>) -> PyResult<usize> {
+        Ok(self.lock(py)?.space().dim())
     }
 
     /// `[(lower, upper), ...]`, one pair per parameter.
     #[getter]
-    fn bounds(&self, py: Python<'_>) -> Vec<(f64, f64)> {
-        convert::bounds(self.lock(py).space())
+    fn bounds(&self, py: Python<'_>) -> PyResult<Vec<(f64, f64)>> {
+        Ok(convert::bounds(self.lock(py)?.space()))
     }
 
     /// The parameters' names.
     #[getter]
-    fn names(&self, py: Python<'_>) -> Vec<String> {
-        convert::names(self.lock(py).space())
+    fn names(&self, py: Python<'_>) -> PyResult<Vec<String>> {
+        Ok(convert::names(self.lock(py)?.space()))
     }
 
     /// `"maximize"` or `"minimize"`.
     #[getter]
-    fn direction(&self, py: Python<'_>) -> &'static str {
-        match self.lock(py).config().direction {
+    fn direction(&self, py: Python<'_>) -> PyResult<&'static str> {
+        Ok(match self.lock(py)?.config().direction {
             Direction::Maximize => "maximize",
             Direction::Minimize => "minimize",
-        }
+        })
     }
 
-    /// Whether the next ask is still a point of the initial design.
+    /// Whether the next ask is still a point of the initial design. (While every told value
+    /// is equal, later asks continue the design's sequence, but the design is over.)
     #[getter]
-    fn in_initial_design(&self, py: Python<'_>) -> bool {
-        self.lock(py).in_initial_design()
+    fn in_initial_design(&self, py: Python<'_>) -> PyResult<bool> {
+        Ok(self.lock(py)?.in_initial_design())
     }
 
     /// The Yeo-Johnson power (a float in `[0, 2]`) that the told values are warped with now,
@@ -291,19 +306,20 @@ impl PyOptimizer {
     /// the good ones. `None` with `output_warping="none"`, before 3 values are told, or while
     /// all told values are equal.
     #[getter]
-    fn output_warping_power(&self, py: Python<'_>) -> Option<f64> {
-        self.lock(py).output_warping_power()
+    fn output_warping_power(&self, py: Python<'_>) -> PyResult<Option<f64>> {
+        Ok(self.lock(py)?.output_warping_power())
     }
 
     /// The model's prior mean in your units: the level its predictions revert to far from the
     /// data. With `prior_mean="constant"` or `"alternating"` it is the fitted constant, with
     /// `"zero"` about the average of the told values (the zero of the standardized, warped
-    /// values). `None` before the first fit (in the initial design).
+    /// values). `None` before the first fit (in the initial design, or while every told value
+    /// is equal).
     #[getter]
-    fn prior_mean_value(&self, py: Python<'_>) -> Option<f64> {
-        let mut guard = self.lock(py);
+    fn prior_mean_value(&self, py: Python<'_>) -> PyResult<Option<f64>> {
+        let mut guard = self.lock(py)?;
         let inner: &mut Optimizer = &mut guard;
-        py.detach(|| inner.prior_mean_value())
+        Ok(py.detach(|| inner.prior_mean_value()))
     }
 
     /// The fitted hyperparameters as a dict (`lengthscales` in unit-cube units, one per
@@ -311,7 +327,7 @@ impl PyOptimizer {
     /// before the first fit.
     #[getter]
     fn hyperparameters<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
-        let Some(h) = self.lock(py).hyperparameters().cloned() else { return Ok(None) };
+        let Some(h) = self.lock(py)?.hyperparameters().cloned() else { return Ok(None) };
         let dict = PyDict::new(py);
         dict.set_item("lengthscales", array1(py, &h.lengthscales)?)?;
         dict.set_item("signal_variance", h.signal_variance)?;
@@ -338,7 +354,7 @@ impl PyOptimizer {
                 ))
             }
         };
-        let mut guard = self.lock(py);
+        let mut guard = self.lock(py)?;
         let inner: &mut Optimizer = &mut guard;
         let out = py.detach(|| inner.predict(&rows)).map_err(errors::core)?;
         drop(guard);
@@ -350,15 +366,15 @@ impl PyOptimizer {
     /// The settings as a dict (the Rust `OptimizerConfig`'s JSON form).
     #[getter]
     fn config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let text = serde_json::to_string(self.lock(py).config()).expect("a config serializes");
+        let text = serde_json::to_string(self.lock(py)?.config()).expect("a config serializes");
         py.import("json")?.call_method1("loads", (text,))
     }
 
     /// The whole state as a JSON string (settings, observations, random state, fitted
     /// hyperparameters): `Optimizer.from_state(opt.state())` asks the same next point, in
     /// Python as in Rust (`serde_json::from_str::<ibo_core::Optimizer>`).
-    fn state(&self, py: Python<'_>) -> String {
-        serde_json::to_string(&*self.lock(py)).expect("an optimizer serializes")
+    fn state(&self, py: Python<'_>) -> PyResult<String> {
+        Ok(serde_json::to_string(&*self.lock(py)?).expect("an optimizer serializes"))
     }
 
     /// The optimizer saved by `state()` (in Python or Rust). A string that is not such a
@@ -370,48 +386,55 @@ impl PyOptimizer {
 
     fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
         let function = py.import("ibo._ibo")?.getattr("_optimizer_from_state")?;
-        Ok((function, (self.state(py),)))
+        Ok((function, (self.state(py)?,)))
     }
 
-    fn __copy__(&self, py: Python<'_>) -> Self {
-        Self::new_from(self.lock(py).clone())
+    fn __copy__(&self, py: Python<'_>) -> PyResult<Self> {
+        Ok(Self::new_from(self.lock(py)?.clone()))
     }
 
-    fn __deepcopy__(&self, py: Python<'_>, _memo: &Bound<'_, PyAny>) -> Self {
+    fn __deepcopy__(&self, py: Python<'_>, _memo: &Bound<'_, PyAny>) -> PyResult<Self> {
         self.__copy__(py)
     }
 
-    fn __repr__(&self, py: Python<'_>) -> String {
-        let direction = self.direction(py);
-        let inner = self.lock(py);
-        format!(
+    fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
+        let direction = self.direction(py)?;
+        let inner = self.lock(py)?;
+        Ok(format!(
             "Optimizer(dim={}, direction={:?}, observations={}, seed={})",
             inner.space().dim(),
             direction,
             inner.observations().len(),
             inner.config().seed
-        )
+        ))
     }
 }
 
-/// The told points of `optimizer`, a numpy array of shape `(n, d)` (also the session's `X`).
-pub fn points<'py>(py: Python<'py>, optimizer: &Optimizer) -> PyResult<Bound<'py, PyAny>> {
-    let rows: Vec<Vec<f64>> = optimizer.observations().iter().map(|o| o.x.clone()).collect();
-    array2(py, &rows, optimizer.space().dim())
+// Copies out of a locked optimizer, so that numpy (which may run the garbage collector and
+// with it a finalizer) runs after the lock is released.
+
+/// The told points of `optimizer` and their dimension (also the session's `X`).
+pub fn told_points(optimizer: &Optimizer) -> (Vec<Vec<f64>>, usize) {
+    let rows = optimizer.observations().iter().map(|o| o.x.clone()).collect();
+    (rows, optimizer.space().dim())
 }
 
-/// The told values of `optimizer`, a numpy array of shape `(n,)`.
-pub fn values<'py>(py: Python<'py>, optimizer: &Optimizer) -> PyResult<Bound<'py, PyAny>> {
-    let values: Vec<f64> = optimizer.observations().iter().map(|o| o.y).collect();
-    array1(py, &values)
+/// The told values of `optimizer`.
+pub fn told_values(optimizer: &Optimizer) -> Vec<f64> {
+    optimizer.observations().iter().map(|o| o.y).collect()
 }
 
 /// The best observation of `optimizer` as `(x, y)`, or `None`.
-pub fn best<'py>(
-    py: Python<'py>,
-    optimizer: &Optimizer,
-) -> PyResult<Option<(Bound<'py, PyAny>, f64)>> {
-    optimizer.best().map(|o| Ok((array1(py, &o.x)?, o.y))).transpose()
+pub fn best_of(optimizer: &Optimizer) -> Option<(Vec<f64>, f64)> {
+    optimizer.best().map(|o| (o.x.clone(), o.y))
+}
+
+/// [`best_of`]'s observation as `(numpy array, float)`.
+pub fn best_object(
+    py: Python<'_>,
+    best: Option<(Vec<f64>, f64)>,
+) -> PyResult<Option<(Bound<'_, PyAny>, f64)>> {
+    best.map(|(x, y)| Ok((array1(py, &x)?, y))).transpose()
 }
 
 fn from_state(state: &str) -> PyResult<PyOptimizer> {

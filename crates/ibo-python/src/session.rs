@@ -5,7 +5,7 @@ use crate::convert::{self, array1};
 use crate::errors::{self, IboError};
 use crate::feedback::{from_feedback, to_feedback, to_metric, PyQuery, PySimulatedDecisionMaker};
 use crate::optimizer::PyOptimizer;
-use crate::shared::{Held, Reentered, Shared};
+use crate::shared::{Held, Shared, Wait};
 use crate::tasks::PyTask;
 use ibo_core::objective::{EvalContext, Objective, ObjectiveError};
 use ibo_core::OptimizerConfig;
@@ -184,12 +184,13 @@ impl PyInteractiveSession {
 
     /// The session, once no other thread uses it; an error inside this session's own `run()`.
     fn lock(&self, py: Python<'_>) -> PyResult<Held<'_, InteractiveOptimizer>> {
-        self.inner.lock(py).map_err(|Reentered| {
-            IboError::new_err(
+        self.inner.lock(py).map_err(|wait| match wait {
+            Wait::Reentered => IboError::new_err(
                 "the session is running run(): its objective, DM and callback get the point, \
                  the query and the episode, and cannot read the session itself; for a \
                  durable copy pass run(..., checkpoint=path)",
-            )
+            ),
+            Wait::Interrupted(error) => error,
         })
     }
 }
@@ -213,7 +214,7 @@ impl PyInteractiveSession {
     ) -> PyResult<Self> {
         let optimizer = match bounds.cast::<PyOptimizer>() {
             Ok(optimizer) => {
-                let optimizer = optimizer.get().lock(bounds.py());
+                let optimizer = optimizer.get().lock(bounds.py())?;
                 if names.is_some() || direction.is_some() || seed.is_some() {
                     return Err(PyValueError::new_err(
                         "names, direction and seed come from the Optimizer you passed: give \
@@ -281,11 +282,13 @@ impl PyInteractiveSession {
     /// abandoned), oldest first, as a list of `Evaluate` steps; the open step is not among them.
     #[getter]
     fn in_flight(&self, py: Python<'_>) -> PyResult<Vec<Py<PyAny>>> {
-        self.lock(py)?
+        let in_flight: Vec<Step> = self
+            .lock(py)?
             .in_flight()
             .iter()
-            .map(|f| step_object(py, Step::Evaluate { x: f.x.clone(), source: f.source }))
-            .collect()
+            .map(|f| Step::Evaluate { x: f.x.clone(), source: f.source })
+            .collect();
+        in_flight.into_iter().map(|step| step_object(py, step)).collect()
     }
 
     /// The open step (what `next_step()` would return again), or `None`.
@@ -400,7 +403,8 @@ impl PyInteractiveSession {
         };
         let mut checkpoint = checkpoint.map(|path| Checkpoint { path });
         if let Some(checkpoint) = &checkpoint {
-            checkpoint.write(&held).map_err(IboError::new_err)?;
+            let session: &InteractiveOptimizer = &held;
+            py.detach(|| checkpoint.write(session)).map_err(IboError::new_err)?;
         }
         let mut watcher = Watcher { callback, episodes: Vec::new(), error: None };
         let session: &mut InteractiveOptimizer = &mut held;
@@ -478,19 +482,22 @@ impl PyInteractiveSession {
     /// The told points, a numpy array of shape `(n, d)`.
     #[getter(X)]
     fn points<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        crate::optimizer::points(py, self.lock(py)?.optimizer())
+        let (rows, dim) = crate::optimizer::told_points(self.lock(py)?.optimizer());
+        convert::array2(py, &rows, dim)
     }
 
     /// The told values, a numpy array of shape `(n,)`.
     #[getter]
     fn y<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        crate::optimizer::values(py, self.lock(py)?.optimizer())
+        let values = crate::optimizer::told_values(self.lock(py)?.optimizer());
+        array1(py, &values)
     }
 
     /// The best observation `(x, y)`, or `None`.
     #[getter]
     fn best<'py>(&self, py: Python<'py>) -> PyResult<Option<(Bound<'py, PyAny>, f64)>> {
-        crate::optimizer::best(py, self.lock(py)?.optimizer())
+        let found = crate::optimizer::best_of(self.lock(py)?.optimizer());
+        crate::optimizer::best_object(py, found)
     }
 
     /// `[(lower, upper), ...]`.
@@ -508,9 +515,11 @@ impl PyInteractiveSession {
     /// The PEI proposal's mean and variance per dimension (unit-cube units), two numpy arrays.
     #[getter]
     fn proposal<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
-        let inner = self.lock(py)?;
-        let proposal = inner.proposal();
-        Ok((array1(py, proposal.mean())?, array1(py, proposal.variance())?))
+        let (mean, variance) = {
+            let inner = self.lock(py)?;
+            (inner.proposal().mean().to_vec(), inner.proposal().variance().to_vec())
+        };
+        Ok((array1(py, &mean)?, array1(py, &variance)?))
     }
 
     /// A copy of the BO optimizer inside the session (observations, best, predict).
@@ -706,15 +715,22 @@ impl Checkpoint {
         let name = self.path.file_name().ok_or_else(|| {
             format!("checkpoint={} names no file; pass a file path", self.path.display())
         })?;
-        let temporary =
-            folder.join(format!(".{}.writing-{}", name.to_string_lossy(), std::process::id()));
+        // Unique per write, so two sessions of one process checkpointing beside each other
+        // never share a temporary file.
+        static WRITES: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+        let write = WRITES.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let temporary = folder.join(format!(
+            ".{}.writing-{}-{write}",
+            name.to_string_lossy(),
+            std::process::id()
+        ));
         let written = std::fs::File::create(&temporary)
             .and_then(|mut file| {
                 file.write_all(text.as_bytes())?;
                 file.sync_all()
             })
             .and_then(|()| std::fs::rename(&temporary, &self.path))
-            .and_then(|()| std::fs::File::open(&folder)?.sync_all());
+            .and_then(|()| sync_folder(&folder));
         written.map_err(|error| {
             let _ = std::fs::remove_file(&temporary);
             format!(
@@ -723,6 +739,20 @@ impl Checkpoint {
                 self.path.display()
             )
         })
+    }
+}
+
+/// Makes a rename in `folder` durable (POSIX: fsync of the directory; elsewhere the rename is
+/// as durable as the file system makes it).
+fn sync_folder(folder: &std::path::Path) -> std::io::Result<()> {
+    #[cfg(unix)]
+    {
+        std::fs::File::open(folder)?.sync_all()
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = folder;
+        Ok(())
     }
 }
 

@@ -21,12 +21,21 @@ pub struct Held<'a, T> {
     owner: &'a Mutex<Option<ThreadId>>,
 }
 
-/// The calling thread holds the lock already (further up its own stack).
+/// Why [`Shared::lock`] gave up.
 #[derive(Debug)]
-pub struct Reentered;
+pub enum Wait {
+    /// The calling thread holds the lock already (further up its own stack).
+    Reentered,
+    /// A signal handler raised while waiting (Ctrl-C's `KeyboardInterrupt`).
+    Interrupted(PyErr),
+}
 
-/// How long a waiting thread sleeps (without the GIL) between attempts.
-const WAIT: Duration = Duration::from_micros(50);
+/// How long a waiting thread first sleeps (without the GIL) between attempts; it doubles up to
+/// [`LONGEST_WAIT`].
+const FIRST_WAIT: Duration = Duration::from_micros(50);
+
+/// The longest sleep between attempts: a waiting thread takes the lock at most this late.
+const LONGEST_WAIT: Duration = Duration::from_millis(2);
 
 fn owner_of(owner: &Mutex<Option<ThreadId>>) -> MutexGuard<'_, Option<ThreadId>> {
     owner.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
@@ -37,20 +46,24 @@ impl<T> Shared<T> {
         Self { value: Mutex::new(value), owner: Mutex::new(None) }
     }
 
-    /// The value, once no other thread holds it. A panic in an earlier call (raised in Python
-    /// as `PanicException`) left the value as the core leaves it on an error, so a poisoned
-    /// lock is taken over.
-    pub fn lock(&self, py: Python<'_>) -> Result<Held<'_, T>, Reentered> {
+    /// The value, once no other thread holds it. Python's signal handlers run while waiting,
+    /// so Ctrl-C interrupts a thread that waits for a long `run()`. A panic in an earlier call
+    /// (raised in Python as `PanicException`) left the value as the core leaves it on an
+    /// error, so a poisoned lock is taken over.
+    pub fn lock(&self, py: Python<'_>) -> Result<Held<'_, T>, Wait> {
         let me = std::thread::current().id();
+        let mut wait = FIRST_WAIT;
         loop {
             let guard = match self.value.try_lock() {
                 Ok(guard) => guard,
                 Err(TryLockError::Poisoned(poisoned)) => poisoned.into_inner(),
                 Err(TryLockError::WouldBlock) => {
                     if *owner_of(&self.owner) == Some(me) {
-                        return Err(Reentered);
+                        return Err(Wait::Reentered);
                     }
-                    py.detach(|| std::thread::sleep(WAIT));
+                    py.check_signals().map_err(Wait::Interrupted)?;
+                    py.detach(|| std::thread::sleep(wait));
+                    wait = (wait * 2).min(LONGEST_WAIT);
                     continue;
                 }
             };
