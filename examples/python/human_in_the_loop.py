@@ -31,11 +31,20 @@ def ask_person(query):
     print(f"\nepisode {query.episode}: best return so far {query.best_return:.4f}")
     edited, preferred = [], []
     for name, value, (low, high) in zip(query.names, query.x_best, query.bounds):
-        text = input(f"  {name} = {value:+.3f} in [{low}, {high}]; new value (Enter keeps it, "
-                     f"append * to prefer): ").strip()
-        prefer = text.endswith("*")
-        text = text.rstrip("*").strip()
-        edited.append(float(text) if text else float(value))
+        while True:
+            text = input(f"  {name} = {value:+.3f} in [{low}, {high}]; new value (Enter keeps "
+                         f"it, append * to prefer): ").strip()
+            prefer = text.endswith("*")
+            text = text.rstrip("*").strip()
+            try:
+                new = float(text) if text else float(value)
+            except ValueError:
+                print(f"  '{text}' is not a number; try again")
+                continue
+            if low <= new <= high:
+                break
+            print(f"  {new} is outside [{low}, {high}]; try again")
+        edited.append(new)
         preferred.append(prefer)
     return ibo.Mixture(edited, preferred)
 

@@ -5,6 +5,7 @@ everything, and the GIL is released during an ask."""
 import copy
 import json
 import pickle
+import signal
 import subprocess
 import threading
 import time
@@ -303,3 +304,51 @@ def test_points_told_as_float32_are_the_asked_ones():
     step = session.next_step()
     session.tell(1.0, x=np.round(step.x, 6))
     assert session.episode == 1 and session.X[0].tolist() == step.x.tolist()
+
+
+@pytest.mark.parametrize("q", [None, 3])
+def test_an_interrupt_during_an_ask_leaves_no_point_pending(q):
+    """A Ctrl-C (here a SIGALRM whose handler raises) that arrives while an ask runs without
+    the GIL raises when the ask returns, and the points the caller never receives are given
+    up. Before, they stayed pending for the rest of the run and later asks kept away from
+    them: one point (or q) more than the caller received."""
+
+    class Interrupted(Exception):
+        pass
+
+    def interrupt(signum, frame):
+        raise Interrupted
+
+    rng = np.random.default_rng(0)
+    opt = ibo.Optimizer([(0.0, 1.0)] * 8, seed=0)
+    for _ in range(80):
+        x = rng.random(8)
+        opt.tell(x, float(-((x - 0.3) ** 2).sum()))
+    received = []
+    previous = signal.signal(signal.SIGALRM, interrupt)
+    try:
+        signal.setitimer(signal.ITIMER_REAL, 0.1)
+        with pytest.raises(Interrupted):
+            for _ in range(1000):
+                received.append(opt.ask() if q is None else opt.ask_batch(q))
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+    assert opt.pending.shape[0] == len(received) * (q or 1)
+    pending = {tuple(p) for p in opt.pending}
+    assert pending == {tuple(p) for x in received for p in np.atleast_2d(x)}
+
+
+def test_the_parameter_of_another_acquisition_is_refused():
+    """kappa belongs to EI, log-EI and PI, ucb_lambda to UCB: the other one would be dropped
+    silently, so it is refused, naming what to pass instead."""
+    with pytest.raises(ValueError, match='ucb_lambda is the weight of acquisition="ucb"'):
+        ibo.Optimizer([(0, 1)], acquisition="ei", ucb_lambda=3.0)
+    with pytest.raises(ValueError, match="UCB's parameter is ucb_lambda"):
+        ibo.Optimizer([(0, 1)], acquisition="ucb", kappa=0.1)
+    ucb = json.loads(ibo.Optimizer([(0, 1)], acquisition="ucb", ucb_lambda=3.0).state())
+    ei = json.loads(ibo.Optimizer([(0, 1)], acquisition="ei", kappa=0.1).state())
+    default = json.loads(ibo.Optimizer([(0, 1)]).state())
+    assert ucb["config"]["acquisition"] == {"kind": "ucb", "lambda": 3.0}
+    assert ei["config"]["acquisition"] == {"kind": "ei", "kappa": 0.1}
+    assert default["config"]["acquisition"] == {"kind": "log-ei", "kappa": 0.0}

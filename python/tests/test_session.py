@@ -179,6 +179,33 @@ def test_the_simulated_dm_keeps_its_stream_across_runs():
     assert np.array_equal(a.X, b.X)
 
 
+def test_one_simulated_dm_cannot_answer_two_runs_at_once():
+    """A run keeps its SimulatedDecisionMaker's stream to write it back when it ends, so a
+    second run in another thread that is given the same DM raises IboError saying to give
+    each its own (it panicked with 'Already borrowed'), and the first run finishes."""
+    import threading
+
+    f = ibo.TestFunction("branin")
+    dm = ibo.SimulatedDecisionMaker(f.minimizers[0], f.bounds)
+    started = threading.Event()
+
+    def slow(x):
+        started.set()
+        time.sleep(0.01)
+        return f(x)
+
+    first = ibo.InteractiveSession(f.bounds, direction="minimize", mode="shaping",
+                                   metric=ibo.Metric.regular(3), seed=1)
+    worker = threading.Thread(target=lambda: first.run(slow, dm, budget=40))
+    worker.start()
+    assert started.wait(30)
+    second = ibo.InteractiveSession(f.bounds, direction="minimize", mode="shaping", seed=2)
+    with pytest.raises(ibo.IboError, match="a decision maker of its own"):
+        second.run(lambda x: f(x), dm, budget=5)
+    worker.join()
+    assert first.episode == 40 and second.episode == 0
+
+
 def test_an_optimizer_gives_its_settings():
     opt = ibo.Optimizer([(0.0, 1.0)] * 3, kernel="matern52", seed=11, initial_points=4)
     session = ibo.InteractiveSession(opt, mode="preference")

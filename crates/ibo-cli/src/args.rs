@@ -40,6 +40,20 @@ pub struct MetricArgs {
 }
 
 impl MetricArgs {
+    /// The flags given.
+    pub fn given(&self) -> Vec<&'static str> {
+        let flags = [
+            ("--metric", self.metric.is_some()),
+            ("--epsilon", self.epsilon.is_some()),
+            ("--every", self.every.is_some()),
+            ("--window", self.window.is_some()),
+            ("--threshold", self.threshold.is_some()),
+            ("--relative-to", self.relative_to.is_some()),
+            ("--sigma-pref", self.sigma_pref.is_some()),
+        ];
+        flags.into_iter().filter(|(_, given)| *given).map(|(flag, _)| flag).collect()
+    }
+
     /// The metric, `None` when no metric flag is given. Checks every given value.
     pub fn metric(&self) -> Result<Option<MetricConfig>> {
         let improvement = MetricConfig::improvement();

@@ -220,6 +220,28 @@ impl From<ModeArg> for Mode {
     }
 }
 
+/// `ibo serve --mode`: the interactive modes only, since a session on the page exists to ask
+/// its decision maker.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum InteractiveModeArg {
+    /// The DM marks preferred parameters (eq. 9).
+    Preference,
+    /// The DM moves parameters (eq. 8).
+    Shaping,
+    /// Both.
+    Mixture,
+}
+
+impl From<InteractiveModeArg> for Mode {
+    fn from(mode: InteractiveModeArg) -> Self {
+        match mode {
+            InteractiveModeArg::Preference => Mode::Preference,
+            InteractiveModeArg::Shaping => Mode::Shaping,
+            InteractiveModeArg::Mixture => Mode::Mixture,
+        }
+    }
+}
+
 /// `--metric`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum MetricArg {
@@ -351,6 +373,11 @@ mod tests {
         for mode in ModeArg::value_variants() {
             let name = mode.to_possible_value().unwrap().get_name().to_string();
             assert_eq!(name.parse::<Mode>().unwrap(), Mode::from(*mode), "{name}");
+        }
+        for mode in InteractiveModeArg::value_variants() {
+            let name = mode.to_possible_value().unwrap().get_name().to_string();
+            assert_eq!(name.parse::<Mode>().unwrap(), Mode::from(*mode), "{name}");
+            assert!(Mode::from(*mode).is_interactive(), "{name}");
         }
         for task in TaskArg::value_variants() {
             let name = task.to_possible_value().unwrap().get_name().to_string();

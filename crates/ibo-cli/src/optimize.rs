@@ -13,13 +13,13 @@ use crate::choices::{
 };
 use crate::progress::Progress;
 use anyhow::{bail, Context, Result};
-use clap::Args;
+use clap::{Args, ValueEnum};
 use ibo_core::external::ExternalObjective;
 use ibo_core::functions::by_name;
 use ibo_core::objective::FunctionObjective;
 use ibo_core::workers::CommandWorkers;
 use ibo_core::ConcurrentObjective;
-use ibo_core::{Direction, Objective, OptimizerConfig, Space};
+use ibo_core::{Acquisition, Direction, Objective, OptimizerConfig, Space};
 use ibo_interactive::decision_maker::{
     NoDecisionMaker, DEFAULT_DIMS, DEFAULT_NOISE_SD, DEFAULT_STEP,
 };
@@ -78,12 +78,12 @@ pub struct OptimizeArgs {
     /// Acquisition function.
     #[arg(long, default_value = "log-ei", value_parser = Choice::<AcquisitionArg>::new("acquisition function"))]
     pub acquisition: AcquisitionArg,
-    /// Margin kappa of EI, log-EI and PI (eqs. 5-6).
-    #[arg(long, default_value_t = 0.0)]
-    pub kappa: f64,
-    /// Weight lambda of UCB (eq. 7).
-    #[arg(long, default_value_t = 2.0)]
-    pub lambda: f64,
+    /// Margin kappa of EI, log-EI and PI (eqs. 5-6), >= 0 (default 0).
+    #[arg(long, allow_negative_numbers = true)]
+    pub kappa: Option<f64>,
+    /// Weight lambda of UCB (eq. 7), >= 0 (default 2).
+    #[arg(long, allow_negative_numbers = true)]
+    pub lambda: Option<f64>,
     /// Kernel of the GP.
     #[arg(long, default_value = "auto", value_parser = Choice::<KernelArg>::new("kernel"))]
     pub kernel: KernelArg,
@@ -133,6 +133,9 @@ pub struct OptimizeArgs {
     pub ros2: Ros2EnvArgs,
 }
 
+/// Seconds `--dm ros2` waits for an answer by default.
+const DEFAULT_DM_TIMEOUT: f64 = 300.0;
+
 /// The decision maker of the interactive modes: simulated (its reference point and habits) or
 /// over ROS2.
 #[derive(Args, Debug, Clone)]
@@ -142,7 +145,7 @@ pub struct DmArgs {
     #[arg(long, default_value = "simulated", value_parser = Choice::<DmArg>::new("decision maker"))]
     pub dm: DmArg,
     /// Seconds to wait for a ROS2 decision maker's answer before skipping the query.
-    #[arg(long, default_value_t = 300.0)]
+    #[arg(long, default_value_t = DEFAULT_DM_TIMEOUT)]
     pub dm_timeout: f64,
     /// Simulated DM: number of dimensions it shapes and prefers.
     #[arg(long, default_value_t = DEFAULT_DIMS)]
@@ -164,6 +167,20 @@ pub struct DmArgs {
 }
 
 impl DmArgs {
+    /// The flags given with a value other than their default.
+    fn given(&self) -> Vec<&'static str> {
+        let flags = [
+            ("--dm", self.dm != DmArg::Simulated),
+            ("--dm-timeout", self.dm_timeout.total_cmp(&DEFAULT_DM_TIMEOUT).is_ne()),
+            ("--dm-dims", self.dm_dims != DEFAULT_DIMS),
+            ("--dm-step", self.dm_step.total_cmp(&DEFAULT_STEP).is_ne()),
+            ("--dm-noise", self.dm_noise.total_cmp(&DEFAULT_NOISE_SD).is_ne()),
+            ("--dm-seed", self.dm_seed != 0),
+            ("--dm-ref", self.dm_ref.is_some()),
+        ];
+        flags.into_iter().filter(|(_, given)| *given).map(|(flag, _)| flag).collect()
+    }
+
     /// The simulated DM with reference `x_ref` (user units), or `--dm-ref` if given.
     fn simulated(&self, space: &Space, x_ref: Option<Vec<f64>>) -> Result<SimulatedDecisionMaker> {
         let x_ref = match (&self.dm_ref, x_ref) {
@@ -182,6 +199,29 @@ impl DmArgs {
             .build(space)
             .context("simulated decision maker (--dm-ref, --dm-dims, --dm-step, --dm-noise)")
     }
+}
+
+/// The acquisition with its parameter. `--kappa` with UCB and `--lambda` with the others are
+/// refused: the value would be dropped silently.
+fn acquisition(args: &OptimizeArgs) -> Result<Acquisition> {
+    let ucb = args.acquisition == AcquisitionArg::Ucb;
+    if ucb && args.kappa.is_some() {
+        bail!("--kappa is the margin of EI, log-EI and PI; --acquisition ucb takes --lambda");
+    }
+    if !ucb && args.lambda.is_some() {
+        bail!(
+            "--lambda is the weight of --acquisition ucb; {} takes the margin --kappa instead",
+            args.acquisition
+                .to_possible_value()
+                .map(|v| v.get_name().to_string())
+                .unwrap_or_default()
+        );
+    }
+    let acquisition = args
+        .acquisition
+        .build(args.kappa.unwrap_or(0.0), args.lambda.unwrap_or(2.0))
+        .context(if ucb { "--lambda" } else { "--kappa" })?;
+    Ok(acquisition)
 }
 
 /// Parses "v1,v2,..." into numbers.
@@ -236,6 +276,18 @@ fn setup(args: &OptimizeArgs) -> Result<Setup> {
     let mode = Mode::from(args.mode);
     let metric = args.metric.metric()?.unwrap_or_else(MetricConfig::regular);
     let proposal = args.metric.proposal()?.unwrap_or_default();
+    if !mode.is_interactive() {
+        let given = [args.metric.given(), args.dm.given()].concat();
+        if !given.is_empty() {
+            bail!(
+                "{} set how the decision maker is asked, and --mode {} never asks one: add \
+                 --mode preference, shaping or mixture, or drop {}",
+                given.join(", "),
+                mode.name(),
+                if given.len() == 1 { "it" } else { "them" }
+            );
+        }
+    }
     let (problem, space, x_ref) = match (&args.function, &args.objective_cmd, args.env) {
         (Some(name), _, _) => {
             let f = by_name(name, args.dim)?;
@@ -301,7 +353,7 @@ fn setup(args: &OptimizeArgs) -> Result<Setup> {
     config.fit.lengthscales = args.lengthscales.into();
     config.output_warping = args.output_warping.into();
     config.fit.prior_mean = args.prior_mean.into();
-    config.acquisition = args.acquisition.build(args.kappa, args.lambda)?;
+    config.acquisition = acquisition(args)?;
     config.initial_points = args.init;
     config.candidates = args.candidates;
     config.polish_starts = args.polish_starts;

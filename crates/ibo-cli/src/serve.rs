@@ -2,7 +2,7 @@
 //! session file). Both only parse arguments and call `ibo_web`.
 
 use crate::args::{MetricArgs, Ros2EnvArgs};
-use crate::choices::{Choice, EnvArg, ModeArg};
+use crate::choices::{Choice, EnvArg, InteractiveModeArg};
 use anyhow::{Context, Result};
 use clap::Args;
 use ibo_envs::TaskName;
@@ -20,8 +20,8 @@ pub struct ServeArgs {
     #[command(flatten)]
     pub ros2: Ros2EnvArgs,
     /// preference | shaping | mixture (default mixture).
-    #[arg(long, value_parser = Choice::<ModeArg>::new("mode"))]
-    pub mode: Option<ModeArg>,
+    #[arg(long, value_parser = Choice::<InteractiveModeArg>::new("mode"))]
+    pub mode: Option<InteractiveModeArg>,
     #[command(flatten)]
     pub metric: MetricArgs,
     /// Episodes of the session (default 150 for cartpole, 50 otherwise).

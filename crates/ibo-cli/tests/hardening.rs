@@ -125,3 +125,24 @@ fn settings_are_named_by_their_flags() {
         stderr(&out)
     );
 }
+
+/// `ibo serve` runs interactive sessions only: its `--help` lists the three interactive modes
+/// (it listed baseline, which the page refuses), and `--mode baseline` is refused by the
+/// parser with the modes to choose from.
+#[test]
+fn serve_offers_the_interactive_modes_only() {
+    let help = ibo(&["serve", "--help"]);
+    let text = String::from_utf8_lossy(&help.stdout);
+    let mode = text.split("--mode <MODE>").nth(1).expect("serve --help describes --mode");
+    let mode = mode.split("\n      --").next().unwrap();
+    assert!(mode.contains("preference") && mode.contains("mixture"), "{mode}");
+    assert!(!mode.contains("baseline"), "{mode}");
+    let out = ibo(&["serve", "--port", "0", "--mode", "baseline"]);
+    assert!(!out.status.success());
+    assert!(
+        stderr(&out)
+            .contains("unknown mode 'baseline'; choose one of: preference, shaping, mixture"),
+        "{}",
+        stderr(&out)
+    );
+}

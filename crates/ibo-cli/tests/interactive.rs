@@ -166,3 +166,63 @@ fn optimize_runs_a_local_environment() {
     assert!(!output.status.success());
     assert!(String::from_utf8_lossy(&output.stderr).contains("--bounds"));
 }
+
+/// The metric's and the simulated decision maker's flags without an interactive mode were
+/// ignored: now they are refused, naming them and the modes that use them, before anything
+/// runs.
+#[test]
+fn interactive_settings_without_an_interactive_mode_are_refused() {
+    let cases: [(&[&str], &str); 3] = [
+        (&["--dm-step", "0.3"], "--dm-step set how"),
+        (&["--every", "5", "--dm-dims", "1"], "--every, --dm-dims set how"),
+        (&["--mode", "baseline", "--metric", "improvement"], "--metric set how"),
+    ];
+    for (extra, named) in cases {
+        let args = [&["optimize", "--function", "branin", "--budget", "3"][..], extra].concat();
+        let output = ibo(&args);
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(!output.status.success(), "{extra:?} was accepted");
+        assert!(stderr.contains(named), "{extra:?}: {stderr}");
+        assert!(stderr.contains("add --mode preference, shaping or mixture"), "{stderr}");
+        assert!(output.stdout.is_empty(), "{extra:?} ran before failing");
+    }
+    let shaping = ibo(&[
+        "optimize",
+        "--function",
+        "branin",
+        "--budget",
+        "12",
+        "--mode",
+        "shaping",
+        "--every",
+        "5",
+        "--dm-step",
+        "0.3",
+        "--json",
+    ]);
+    assert!(shaping.status.success(), "{}", String::from_utf8_lossy(&shaping.stderr));
+}
+
+/// `--kappa` is EI's, log-EI's and PI's margin and `--lambda` UCB's weight: the other one was
+/// dropped silently, and is refused now.
+#[test]
+fn the_parameter_of_another_acquisition_is_refused() {
+    let base = ["optimize", "--function", "branin", "--budget", "12", "--json"];
+    let refused: [(&[&str], &str); 2] = [
+        (&["--acquisition", "ei", "--lambda", "3"], "ei takes the margin --kappa"),
+        (&["--acquisition", "ucb", "--kappa", "0.1"], "--acquisition ucb takes --lambda"),
+    ];
+    for (extra, message) in refused {
+        let output = ibo(&[&base[..], extra].concat());
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(!output.status.success() && stderr.contains(message), "{extra:?}: {stderr}");
+        assert!(output.stdout.is_empty(), "{extra:?} ran before failing");
+    }
+    for extra in [&["--acquisition", "ucb", "--lambda", "3"][..], &["--kappa", "0.01"]] {
+        let output = ibo(&[&base[..], extra].concat());
+        assert!(output.status.success(), "{extra:?}: {}", String::from_utf8_lossy(&output.stderr));
+    }
+    let negative = ibo(&[&base[..], &["--acquisition", "ucb", "--lambda", "-1"]].concat());
+    let stderr = String::from_utf8_lossy(&negative.stderr);
+    assert!(!negative.status.success() && stderr.contains("--lambda"), "{stderr}");
+}

@@ -12,6 +12,32 @@ pub fn direction(text: &str) -> PyResult<Direction> {
     text.trim().to_ascii_lowercase().parse::<Direction>().map_err(errors::core)
 }
 
+/// The acquisition `name` with its parameter. A parameter of the other kind (`ucb_lambda` with
+/// EI, `kappa` with UCB) is refused: it would be dropped silently. The defaults are a margin of
+/// 0 and a UCB weight of 2.
+fn acquisition_of(
+    name: &str,
+    kappa: Option<f64>,
+    ucb_lambda: Option<f64>,
+) -> PyResult<Acquisition> {
+    let acquisition = Acquisition::from_name(name, kappa.unwrap_or(0.0), ucb_lambda.unwrap_or(2.0))
+        .map_err(errors::core)?;
+    let ucb = matches!(acquisition, Acquisition::Ucb { .. });
+    if ucb && kappa.is_some() {
+        return Err(pyo3::exceptions::PyValueError::new_err(
+            "kappa is the margin of EI, log-EI and PI; UCB's parameter is ucb_lambda (drop \
+             kappa, or choose another acquisition)",
+        ));
+    }
+    if !ucb && ucb_lambda.is_some() {
+        return Err(pyo3::exceptions::PyValueError::new_err(format!(
+            "ucb_lambda is the weight of acquisition=\"ucb\"; {name:?} uses the margin kappa \
+             instead (drop ucb_lambda, or pass acquisition=\"ucb\")"
+        )));
+    }
+    Ok(acquisition)
+}
+
 /// The optimizer settings that `Optimizer` and `InteractiveSession` share, read from keyword
 /// arguments with the library's defaults.
 #[allow(clippy::too_many_arguments)]
@@ -20,8 +46,8 @@ pub fn config(
     direction: &str,
     kernel: &str,
     acquisition: &str,
-    kappa: f64,
-    ucb_lambda: f64,
+    kappa: Option<f64>,
+    ucb_lambda: Option<f64>,
     initial_points: usize,
     candidates: usize,
     local_candidates: usize,
@@ -47,8 +73,7 @@ pub fn config(
         })?;
         config.kernel_alternatives.clear();
     }
-    config.acquisition =
-        Acquisition::from_name(acquisition, kappa, ucb_lambda).map_err(errors::core)?;
+    config.acquisition = acquisition_of(acquisition, kappa, ucb_lambda)?;
     config.initial_points = initial_points;
     config.candidates = candidates;
     config.local_candidates = local_candidates;
@@ -86,7 +111,8 @@ pub fn config(
 /// `"zero"` (the paper's: zero on the standardized returns, about their average). With a fitted
 /// constant, `predict` and `recommend` use it; `prior_mean_value` gives the mean in your units.
 /// The `acquisition` is `"log-ei"` (default), `"ei"`, `"pi"` or
-/// `"ucb"`, with margin `kappa` (EI, log-EI, PI) or weight `ucb_lambda` (UCB). The first
+/// `"ucb"`, with margin `kappa` (EI, log-EI, PI; default 0) or weight `ucb_lambda` (UCB;
+/// default 2); the parameter of the other kind is refused. The first
 /// `initial_points` asks are a quasi-random design (with points pending, until told and pending
 /// points fill it). Everything is seeded by `seed`: the same
 /// seed and the same told values give the same points, in Python as in Rust.
@@ -123,7 +149,7 @@ impl PyOptimizer {
     #[new]
     #[pyo3(signature = (
         bounds, *, names=None, direction="maximize", kernel="auto", acquisition="log-ei",
-        kappa=0.0, ucb_lambda=2.0, initial_points=10, candidates=1024, local_candidates=256,
+        kappa=None, ucb_lambda=None, initial_points=10, candidates=1024, local_candidates=256,
         polish_starts=4, polish_iterations=20, lengthscale_prior=false, lengthscales="ard",
         lengthscale_spread=0.5, pending_fantasy="believer", output_warping="yeo-johnson",
         prior_mean="alternating", seed=0
@@ -135,8 +161,8 @@ impl PyOptimizer {
         direction: &str,
         kernel: &str,
         acquisition: &str,
-        kappa: f64,
-        ucb_lambda: f64,
+        kappa: Option<f64>,
+        ucb_lambda: Option<f64>,
         initial_points: usize,
         candidates: usize,
         local_candidates: usize,
@@ -176,11 +202,12 @@ impl PyOptimizer {
 
     /// The next point to evaluate, a numpy array of shape `(d,)` in your units. The GIL is
     /// released while the model is fitted and the acquisition maximized. On an error nothing
-    /// changes.
+    /// changes; a Ctrl-C during the ask raises `KeyboardInterrupt` and leaves no point pending.
     fn ask<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         let mut guard = self.lock(py)?;
         let inner: &mut Optimizer = &mut guard;
         let x = py.detach(|| inner.ask()).map_err(errors::core)?;
+        given_up_if_interrupted(py, &mut guard, std::slice::from_ref(&x))?;
         drop(guard);
         array1(py, &x)
     }
@@ -188,11 +215,13 @@ impl PyOptimizer {
     /// `q` points to evaluate at once (several workers), a numpy array of shape `(q, d)`.
     /// Every asked point stays pending until it is told or abandoned, and later asks account
     /// for pending points (see `pending_fantasy`), so the points are distinct. On an error
-    /// nothing changes.
+    /// nothing changes; a Ctrl-C during the ask raises `KeyboardInterrupt` and leaves none of
+    /// the `q` points pending.
     fn ask_batch<'py>(&self, py: Python<'py>, q: usize) -> PyResult<Bound<'py, PyAny>> {
         let mut guard = self.lock(py)?;
         let inner: &mut Optimizer = &mut guard;
         let points = py.detach(|| inner.ask_batch(q)).map_err(errors::core)?;
+        given_up_if_interrupted(py, &mut guard, &points)?;
         let dim = guard.space().dim();
         drop(guard);
         array2(py, &points, dim)
@@ -408,6 +437,22 @@ impl PyOptimizer {
             inner.config().seed
         ))
     }
+}
+
+/// Runs Python's signal handlers after an ask: a Ctrl-C that arrived while the GIL was released
+/// raises its `KeyboardInterrupt` here, and the points just asked, which the caller will never
+/// see, are given up instead of staying pending for the rest of the run.
+fn given_up_if_interrupted(
+    py: Python<'_>,
+    optimizer: &mut Optimizer,
+    asked: &[Vec<f64>],
+) -> PyResult<()> {
+    py.check_signals().inspect_err(|_| {
+        for x in asked {
+            // Each point was pending a moment ago, so abandoning it cannot fail.
+            let _ = optimizer.abandon(x);
+        }
+    })
 }
 
 // Copies out of a locked optimizer, so that numpy (which may run the garbage collector and

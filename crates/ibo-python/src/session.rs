@@ -384,7 +384,13 @@ impl PyInteractiveSession {
             None => RunDecisionMaker::None(ibo_interactive::decision_maker::NoDecisionMaker),
             Some(dm) => {
                 if let Ok(simulated) = dm.cast::<PySimulatedDecisionMaker>() {
-                    let borrowed = simulated.borrow_mut();
+                    let borrowed = simulated.try_borrow_mut().map_err(|_| {
+                        IboError::new_err(
+                            "this SimulatedDecisionMaker is answering for another run right now \
+                             (a session in another thread): give each session that runs at the \
+                             same time a decision maker of its own, e.g. with its own seed=",
+                        )
+                    })?;
                     let inner = borrowed.inner.clone();
                     simulated_origin = Some(borrowed);
                     RunDecisionMaker::Simulated(inner)
