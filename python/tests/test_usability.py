@@ -3,6 +3,7 @@ the client and the session share the query type, results pickle, masks take 0/1,
 as Python's, and bad options fail where they are given."""
 
 import pickle
+from concurrent.futures import ProcessPoolExecutor
 
 import gymnasium
 import numpy as np
@@ -45,6 +46,35 @@ def test_results_and_feedback_pickle_and_compare():
     assert again.episode == 3 and again.allowed == ["shaping"] and again.x_best.tolist() == [0.1, 0.2]
     step = pickle.loads(pickle.dumps(ibo.Evaluate([0.3], "bo")))
     assert step.source == "bo"
+
+
+def test_functions_metrics_and_simulated_dms_pickle_for_process_pools():
+    """A process pool or Ray pickles what it ships to its workers: test functions (name and
+    dimension), metrics and simulated DMs (settings and the position in the noise stream, so
+    the copy answers the next query as the original does) come back equal."""
+    for name, dim in (("branin", None), ("hartmann6", None), ("ackley", 5), ("styblinski-tang", 3)):
+        f = ibo.TestFunction(name, dim)
+        g = pickle.loads(pickle.dumps(f))
+        x = np.linspace(0.1, 0.9, f.dim) * 0.5
+        assert (g.name, g.dim, g(x)) == (f.name, f.dim, f(x))
+    with ProcessPoolExecutor(1) as pool:
+        f = ibo.TestFunction("hartmann6")
+        assert pool.submit(f, [0.2] * 6).result() == f([0.2] * 6)
+    for metric in (ibo.Metric.regular(7), ibo.Metric.random(0.5),
+                   ibo.Metric.improvement(10, 0.2, relative_to="best")):
+        assert repr(pickle.loads(pickle.dumps(metric))) == repr(metric)
+    f = ibo.TestFunction("branin")
+    dm = ibo.SimulatedDecisionMaker(f.minimizers[0], f.bounds, noise_sd=0.1, seed=4)
+    query = ibo.Query(3, [0.0, 5.0], -20.0, f.bounds)
+    dm(query)  # moves the noise stream on
+    copy = pickle.loads(pickle.dumps(dm))
+    assert [copy(query) for _ in range(3)] == [dm(query) for _ in range(3)]
+    assert copy(query) != ibo.SimulatedDecisionMaker(f.minimizers[0], f.bounds, noise_sd=0.1,
+                                                     seed=4)(query)
+    with pytest.raises(ValueError, match="not a valid Metric state"):
+        ibo._ibo._metric_from_json('{"kind": "weekly"}')
+    with pytest.raises(ValueError, match="every"):
+        ibo._ibo._metric_from_json('{"kind": "regular", "every": 0}')
 
 
 def test_masks_take_0_and_1_and_lengths_are_checked_at_once():

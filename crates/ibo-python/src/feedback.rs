@@ -398,6 +398,11 @@ impl PyMetric {
         }
     }
 
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
+        let function = py.import("ibo._ibo")?.getattr("_metric_from_json")?;
+        Ok((function, (serde_json::to_string(&self.inner).expect("a metric serializes"),)))
+    }
+
     fn __repr__(&self) -> String {
         match self.inner {
             MetricConfig::Regular { every } => format!("Metric.regular(every={every})"),
@@ -411,6 +416,13 @@ impl PyMetric {
             }
         }
     }
+}
+
+/// Unpickles a `Metric`.
+#[pyfunction]
+pub fn _metric_from_json(text: &str) -> PyResult<PyMetric> {
+    let inner: MetricConfig = serde_json::from_str(text).map_err(|e| errors::state("Metric", e))?;
+    checked(inner)
 }
 
 fn checked(inner: MetricConfig) -> PyResult<PyMetric> {
@@ -480,4 +492,20 @@ impl PySimulatedDecisionMaker {
     fn x_ref<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         array1(py, self.inner.x_ref())
     }
+
+    /// Pickles with its settings and the position in its noise stream: the copy answers the
+    /// next query as the original would.
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
+        let function = py.import("ibo._ibo")?.getattr("_simulated_dm_from_json")?;
+        let state = serde_json::to_string(&self.inner).expect("a simulated DM serializes");
+        Ok((function, (state,)))
+    }
+}
+
+/// Unpickles a `SimulatedDecisionMaker`.
+#[pyfunction]
+pub fn _simulated_dm_from_json(text: &str) -> PyResult<PySimulatedDecisionMaker> {
+    let inner: SimulatedDecisionMaker =
+        serde_json::from_str(text).map_err(|e| errors::state("SimulatedDecisionMaker", e))?;
+    Ok(PySimulatedDecisionMaker { inner })
 }

@@ -28,6 +28,8 @@ fn ibo_native(module: &Bound<'_, PyModule>) -> PyResult<()> {
     module.add_function(wrap_pyfunction!(session::_session_from_state, module)?)?;
     module.add_function(wrap_pyfunction!(session::_episode_from_json, module)?)?;
     module.add_function(wrap_pyfunction!(feedback::_query_from_json, module)?)?;
+    module.add_function(wrap_pyfunction!(feedback::_metric_from_json, module)?)?;
+    module.add_function(wrap_pyfunction!(feedback::_simulated_dm_from_json, module)?)?;
     module.add_class::<session::PyEvaluate>()?;
     module.add_class::<session::PyEpisode>()?;
     module.add_class::<feedback::PyQuery>()?;

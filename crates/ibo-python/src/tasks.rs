@@ -293,4 +293,12 @@ impl PyTestFunction {
     fn __repr__(&self) -> String {
         format!("TestFunction({:?}, dim={})", self.inner.name(), self.inner.dim())
     }
+
+    /// Pickles as its name and dimension (a process pool or Ray ships it to its workers).
+    fn __reduce__<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> (Bound<'py, pyo3::types::PyType>, (String, usize)) {
+        (py.get_type::<Self>(), (self.inner.name().to_string(), self.inner.dim()))
+    }
 }
