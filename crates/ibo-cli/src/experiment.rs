@@ -55,14 +55,20 @@ pub struct SweepArgs {
 /// The runner's error in the CLI's words: the options it names get their flags.
 fn with_flags(error: ibo_experiments::Error) -> anyhow::Error {
     use ibo_experiments::Error;
-    let flags = match &error {
-        Error::AlreadyExists { .. } => "pass --resume, or another --out",
-        Error::ConfigMismatch { .. } => {
-            "resume with the config that made them, or pass another --out"
-        }
-        _ => return error.into(),
-    };
-    anyhow::anyhow!("{error} [{flags}]")
+    match &error {
+        Error::AlreadyExists { dir } => anyhow::anyhow!(
+            "{} already holds results: pass --resume to continue them, or another --out to \
+             start afresh",
+            dir.display()
+        ),
+        Error::ConfigMismatch { dir, differences } => anyhow::anyhow!(
+            "{} holds results of a different config (differences: {differences}); resuming \
+             never mixes configs: pass --resume with the config that made them, or another \
+             --out",
+            dir.display()
+        ),
+        _ => error.into(),
+    }
 }
 
 pub fn run(args: ExperimentArgs) -> Result<()> {
@@ -77,6 +83,18 @@ pub fn run(args: ExperimentArgs) -> Result<()> {
     options.progress = !args.quiet;
     options.config_file = args.config.display().to_string();
     options.config_text = text;
+    let stored = || -> ibo_experiments::Result<bool> {
+        ibo_experiments::Store::open_existing(&out)?.has_results()
+    };
+    if !args.resume && out.join(ibo_experiments::store::DATABASE).exists() && stored()? {
+        // Refused before the start line, which would say it runs.
+        return Err(with_flags(ibo_experiments::Error::AlreadyExists { dir: out }));
+    }
+    crate::signals::hint_on_signals(format!(
+        "\nibo experiment stopped: every finished run is stored in {}; rerun the same command \
+         with --resume to go on\n",
+        out.display()
+    ));
     eprintln!(
         "ibo experiment {}: {} conditions x {} runs x {} episodes into {}",
         experiment.name(),

@@ -46,6 +46,10 @@ fn a_tiny_sweep_writes_its_figure_and_report() {
     assert!(report.ends_with("report.md"), "{report}");
     let text = std::fs::read_to_string(&report).unwrap();
     assert!(text.contains("| noise_sd | gain over EI |"), "{text}");
+    // The report shows the sweep file as written, [sweep] table included, so the sweep can be
+    // redone from it (the table was missing).
+    let shown = text.split("```toml\n").nth(1).unwrap().split("\n```").next().unwrap();
+    assert_eq!(shown, tiny_sweep().trim_end());
     assert!(out.join("dm-quality.png").exists() && out.join("dm-quality.svg").exists());
     // The two settings' stores and EI's, which runs once.
     assert_eq!(std::fs::read_dir(out.join("runs")).unwrap().count(), 3);

@@ -1,8 +1,8 @@
 //! The experiment config: a TOML file, read once and validated into an [`Experiment`] that the
 //! rest of the crate trusts.
 //!
-//! Every key is required and unknown keys are errors, so that a config states everything a
-//! result depends on. The format (see `configs/quick.toml` for a complete, commented file):
+//! Every key is required (but for the optional ones marked below) and unknown keys are errors,
+//! so that a config states everything a result depends on. The format (see `configs/quick.toml` for a complete, commented file):
 //!
 //! ```toml
 //! name = "quick"            # a label for the report
@@ -11,7 +11,8 @@
 //! runs = 4                  # independent runs per condition, >= 1
 //!
 //! [task]
-//! environment = "cartpole"          # cartpole | reacher | panda
+//! environment = "cartpole"          # cartpole | reacher | panda, or a calibrated task:
+//!                                   # cartpole-halton | reacher-near | panda-cartesian
 //! representation = "state_basis"    # must be the task's shipped representation
 //!
 //! [optimizer]                       # shared by every condition
@@ -275,6 +276,18 @@ pub struct Experiment {
 /// Allowed environments (the shipped tasks).
 pub const ENVIRONMENTS: [&str; 6] = ibo_envs::TASK_NAMES;
 
+/// A metric's settings as they are written in the config (`{ epsilon = 1.5 }`).
+fn as_toml(settings: &MetricConfig) -> String {
+    match settings {
+        MetricConfig::Random { epsilon } => format!("{{ epsilon = {epsilon} }}"),
+        MetricConfig::Regular { every } => format!("{{ every = {every} }}"),
+        MetricConfig::Improvement { window, threshold, relative_to } => format!(
+            "{{ window = {window}, threshold = {threshold}, relative_to = \"{}\" }}",
+            relative_to.name()
+        ),
+    }
+}
+
 impl Experiment {
     /// Reads and validates `path`. Errors name the file, the key and what is allowed.
     pub fn from_file(path: &Path) -> Result<Self> {
@@ -310,6 +323,27 @@ impl Experiment {
         let runs = count("runs", raw.runs, "independent runs per condition")?;
         let initial_points =
             count("optimizer.initial_points", raw.optimizer.initial_points, "design points")?;
+        if episodes <= initial_points {
+            return Err(bad(
+                "episodes",
+                episodes.to_string(),
+                format!(
+                    "must exceed optimizer.initial_points = {initial_points}: the first \
+                     {initial_points} episodes of every run are the quasi-random design, the \
+                     same in every condition, so no condition could differ"
+                ),
+            ));
+        }
+        let name = raw.name.trim();
+        if name.is_empty() || name == "." || name == ".." || name.contains(['/', '\\']) {
+            return Err(bad(
+                "name",
+                format!("{:?}", raw.name),
+                "must be a plain folder name (no '/', not empty, not '.' or '..'): the results \
+                 go to results/NAME unless --out is given"
+                    .into(),
+            ));
+        }
         let candidates =
             count("optimizer.candidates", raw.optimizer.candidates, "candidates per ask")?;
         let mut in_flight: Vec<usize> = Vec::new();
@@ -474,7 +508,7 @@ impl Experiment {
             if let Err(e) = settings.build() {
                 return Err(bad(
                     &format!("interaction.{}", metric.name()),
-                    format!("{settings:?}"),
+                    as_toml(&settings),
                     e.to_string(),
                 ));
             }
@@ -497,7 +531,7 @@ impl Experiment {
             if let Err(e) = settings.build() {
                 return Err(bad(
                     &format!("interaction.{table}"),
-                    format!("{settings:?}"),
+                    as_toml(&settings),
                     e.to_string(),
                 ));
             }

@@ -171,7 +171,13 @@ pub fn run(experiment: &Experiment, dir: &Path, options: &RunOptions) -> Result<
     }
     let total_runs = experiment.conditions.len() * experiment.runs;
     let workers = options.jobs.max(1).min(jobs.len().max(1));
-    store.set_meta("jobs", &workers.to_string())?;
+    if !jobs.is_empty() {
+        // A resume with nothing left to run keeps the threads of the runs' invocations.
+        store.set_meta("jobs", &workers.to_string())?;
+    }
+    // The wall time of earlier invocations; this one's is added after every finished run, so
+    // an invocation that is killed counts up to its last finished run.
+    let before: f64 = store.meta("wall_seconds")?.and_then(|s| s.parse().ok()).unwrap_or(0.0);
     let mut progress =
         Progress::new(total_runs, runs_skipped, jobs.len() * experiment.episodes, options.progress);
     let mut runs_finished = 0;
@@ -188,6 +194,8 @@ pub fn run(experiment: &Experiment, dir: &Path, options: &RunOptions) -> Result<
             }
             Event::Finished { condition, run, seed, seconds } => {
                 store.finish_run(&condition, run, seed, seconds)?;
+                let elapsed = start.elapsed().as_secs_f64();
+                store.set_meta("wall_seconds", &format!("{:.3}", before + elapsed))?;
                 runs_finished += 1;
                 progress.run_done();
             }
@@ -199,8 +207,9 @@ pub fn run(experiment: &Experiment, dir: &Path, options: &RunOptions) -> Result<
     progress.draw(true);
     progress.finish();
     let wall_seconds = start.elapsed().as_secs_f64();
-    let before: f64 = store.meta("wall_seconds")?.and_then(|s| s.parse().ok()).unwrap_or(0.0);
-    store.set_meta("wall_seconds", &format!("{:.3}", before + wall_seconds))?;
+    if !jobs.is_empty() {
+        store.set_meta("wall_seconds", &format!("{:.3}", before + wall_seconds))?;
+    }
     result?;
     let complete = runs_skipped + runs_finished == total_runs;
     Ok(Outcome { complete, runs_finished, runs_skipped, rows_discarded, wall_seconds })

@@ -94,6 +94,8 @@ pub struct Sweep {
     /// The IBO condition whose gain is measured.
     pub condition: Condition,
     file: String,
+    /// The sweep file as written, shown in the report.
+    text: String,
 }
 
 /// One DM setting's result.
@@ -180,7 +182,18 @@ impl Sweep {
                 "a sweep measures one IBO condition: list one mode and one metric",
             ));
         };
-        let sweep = Self { condition: (*condition).clone(), base, knobs, file };
+        // EI is the only baseline a sweep runs (the gain is over EI): other baselines listed
+        // would be dropped silently.
+        let b = &base.baselines;
+        if b.acquisitions.iter().any(|a| a != "ei") || b.strong {
+            return Err(bad(
+                "baselines",
+                format!("acquisitions = {:?}, strong = {}", b.acquisitions, b.strong),
+                "a sweep runs the EI baseline alone, which every gain is measured against: \
+                 write acquisitions = [\"ei\"] and strong = false",
+            ));
+        }
+        let sweep = Self { condition: (*condition).clone(), base, knobs, file, text };
         // Every setting must be a valid config.
         for (knob, values) in &sweep.knobs {
             for value in values {
@@ -400,8 +413,8 @@ impl Sweep {
         }
         let _ = writeln!(
             md,
-            "## Sweep file\n\n```toml\n{}```\n\nRun: `ibo sweep {} --out DIR --jobs 2`.",
-            toml::to_string(&self.base).unwrap_or_default(),
+            "## Sweep file\n\n```toml\n{}\n```\n\nRun: `ibo sweep {} --out DIR --jobs 2`.",
+            self.text.trim_end(),
             self.file
         );
         let path = out.join("report.md");

@@ -358,6 +358,25 @@ fn bad_configs_are_rejected_with_the_key_and_what_is_allowed() {
             vec!["`baselines.ucb_lambda`", ">= 0"],
         ),
         (TINY.replace("seed = 7", "seed = \"seven\""), vec!["seed = \"seven\"", "expected u64"]),
+        // A run of the design alone made every condition the same (all p = 1).
+        (
+            TINY.replace("episodes = 12", "episodes = 4"),
+            vec!["`episodes` = 4", "must exceed optimizer.initial_points = 4"],
+        ),
+        // The name is the results folder under results/: it may not leave it.
+        (
+            TINY.replace("name = \"tiny\"", "name = \"../../escaped\""),
+            vec!["`name` = \"../../escaped\"", "plain folder name"],
+        ),
+        (TINY.replace("name = \"tiny\"", "name = \"\""), vec!["`name` = \"\"", "not empty"]),
+        // A metric's settings are shown as written, not as a Rust value.
+        (
+            TINY.replace(
+                "regular = { every = 4 }",
+                "regular = { every = 4 }\nrandom = { epsilon = 1.5 }",
+            ),
+            vec!["`interaction.random` = { epsilon = 1.5 }"],
+        ),
     ];
     for (text, needles) in cases {
         let err = Experiment::from_toml(&text, "configs/bad.toml").unwrap_err().to_string();

@@ -124,6 +124,12 @@ fn bad_sweep_files_are_refused() {
         (TINY.replace("step = [0.25, 0.5]", "dims = [1.5]"), "whole numbers"),
         (TINY.replace("step = [0.25, 0.5]", "step = [0.25, 0.25]"), "listed twice"),
         (TINY.replace("step = [0.25, 0.5]", "dims = [20]"), "sweep.dims"),
+        // Baselines other than EI were dropped silently.
+        (
+            TINY.replace("acquisitions = [\"ei\"]", "acquisitions = [\"ei\", \"pi\"]"),
+            "EI baseline alone",
+        ),
+        (TINY.replace("strong = false", "strong = true"), "strong = false"),
     ];
     for (i, (text, needle)) in cases.iter().enumerate() {
         let file = dir.join(format!("bad{i}.toml"));

@@ -4,7 +4,7 @@
 use super::analysis::{table, Analysis, TableRow};
 use super::{fmt, fmt_p, paper_figure, pretty, ALPHA};
 use crate::condition::{Baseline, Condition, MetricName};
-use crate::stats::{mann_whitney_u, tost_welch};
+use crate::stats::{mann_whitney_u, t_cdf, t_quantile, tost_welch};
 use ibo_interactive::{MetricConfig, Mode, RateBase};
 use std::fmt::Write;
 
@@ -22,8 +22,8 @@ pub(crate) fn markdown_report(analysis: &Analysis, panels: &[(String, String)]) 
         let _ = writeln!(
             md,
             "The task was calibrated from EI-baseline runs alone, to this regime: {regime}. The \
-             calibration ([docs/results/calibration](../calibration/README.md)) was committed in \
-             {} before any IBO condition ran on the task.\n",
+             calibration (`docs/results/calibration/README.md` in the repository) was committed \
+             in {} before any IBO condition ran on the task.\n",
             super::CALIBRATION_COMMIT
         );
     }
@@ -47,12 +47,18 @@ pub(crate) fn markdown_report(analysis: &Analysis, panels: &[(String, String)]) 
         }
     );
     if let Some(w) = analysis.wall_seconds {
+        let jobs = analysis.jobs.as_deref().unwrap_or("?");
         let _ = writeln!(
             md,
-            "Wall time: {:.1} s ({}) with {} worker threads.\n",
+            "Wall time: {:.1} s{} with {jobs} worker thread{}, summed over the invocations that \
+             ran the runs (an interrupted one counts up to its last finished run).\n",
             w,
-            crate::progress::format_duration(w),
-            analysis.jobs.as_deref().unwrap_or("?")
+            if w >= 60.0 {
+                format!(" ({})", crate::progress::format_duration(w))
+            } else {
+                String::new()
+            },
+            if jobs == "1" { "" } else { "s" }
         );
     }
     let _ = writeln!(
@@ -78,8 +84,13 @@ pub(crate) fn markdown_report(analysis: &Analysis, panels: &[(String, String)]) 
         "Best return after episode {}, over runs. CI: 95 % t-interval of the mean. The tests \
          compare each condition with the EI baseline, two-sided: Welch's t-test and the \
          Mann-Whitney U test (normal approximation with tie and continuity corrections; it \
-         suits returns with a ceiling, as CartPole's 500). DM/run: mean number of DM episodes.\n",
-        exp.episodes
+         suits returns with a ceiling{}). DM/run: mean number of DM episodes.\n",
+        exp.episodes,
+        if exp.environment().starts_with("cartpole") {
+            ", as CartPole's 500"
+        } else {
+            " or a floor"
+        }
     );
     let _ = writeln!(
         md,
@@ -252,6 +263,52 @@ impl Bounds {
     }
 }
 
+/// How the equivalence test at a margin of one sd resolves with `runs` runs per condition:
+/// the difference of two means, in sd, below which they are found alike,
+/// `1 - t(1 - ALPHA, 2 runs - 2) sqrt(2 / runs)`, and the chance that two conditions with
+/// equal means and the same spread stay below it. The bound is at most 0 when so few runs can
+/// never be found alike.
+fn alike_resolution(runs: usize) -> (f64, f64) {
+    if runs < 2 {
+        return (0.0, 0.0);
+    }
+    let n = runs as f64;
+    let df = 2.0 * n - 2.0;
+    let se = (2.0 / n).sqrt();
+    let bound = 1.0 - t_quantile(1.0 - ALPHA, df) * se;
+    let chance = if bound > 0.0 { 2.0 * t_cdf(bound / se, df) - 1.0 } else { 0.0 };
+    (bound, chance)
+}
+
+/// The report's sentence on [`alike_resolution`].
+fn alike_sentence(runs: usize) -> String {
+    let (bound, chance) = alike_resolution(runs);
+    if bound <= 0.0 {
+        return format!(
+            "With {runs} runs per condition, two equal conditions can never be found alike: a \
+             margin of one sd is finer than so few runs resolve."
+        );
+    }
+    const TENTHS: [&str; 11] = [
+        "almost never",
+        "about once in ten times",
+        "about twice in ten times",
+        "about three times in ten",
+        "about four times in ten",
+        "about five times in ten",
+        "about six times in ten",
+        "about seven times in ten",
+        "about eight times in ten",
+        "about nine times in ten",
+        "nearly always",
+    ];
+    let tenths = TENTHS[((chance * 10.0).round() as usize).min(10)];
+    format!(
+        "With {runs} runs per condition, two equal conditions are found alike {tenths} (the \
+         difference must stay below about {bound:.2} sd)."
+    )
+}
+
 /// The section that checks the paper's claims.
 fn claims(analysis: &Analysis, rows: &[TableRow]) -> String {
     let exp = &analysis.experiment;
@@ -259,7 +316,14 @@ fn claims(analysis: &Analysis, rows: &[TableRow]) -> String {
     let ei = rows.iter().find(|r| r.condition == Condition::Baseline(Baseline::Ei));
     let ibo: Vec<&TableRow> = rows.iter().filter(|r| r.condition.mode().is_some()).collect();
     let (Some(ei), false) = (ei, ibo.is_empty()) else {
-        md.push_str("No claim to check: the config has no EI baseline or no IBO condition.\n");
+        let configured = exp.conditions.contains(&Condition::Baseline(Baseline::Ei))
+            && exp.conditions.iter().any(|c| c.mode().is_some());
+        md.push_str(if configured {
+            "No claim to check yet: the EI baseline or every IBO condition has no finished run. \
+             Finish the experiment with `--resume`.\n"
+        } else {
+            "No claim to check: the config has no EI baseline or no IBO condition.\n"
+        });
         return md;
     };
     let ei_finals = analysis.finals(&ei.condition);
@@ -276,9 +340,9 @@ fn claims(analysis: &Analysis, rows: &[TableRow]) -> String {
          other in more than half of the pairs. \"Alike\" is an equivalence test on the means: \
          two one-sided Welch t-tests (TOST) at p < {ALPHA}. Its margin delta is the sd of EI's \
          final returns (delta = {}), so a difference smaller than the baseline's run-to-run \
-         spread counts as alike. With 25 runs per condition, two equal conditions are found \
-         alike about nine times in ten (the difference must stay below about 0.53 sd). {}\n",
+         spread counts as alike. {} {}\n",
         fmt(margin),
+        alike_sentence(exp.runs),
         match exp.decision_maker.kind {
             crate::config::DmKind::Oracle => {
                 "The simulated decision maker has the defaults of `ibo-interactive` and was \
@@ -638,12 +702,26 @@ fn claims(analysis: &Analysis, rows: &[TableRow]) -> String {
                 .collect();
             if !fig4.is_empty() {
                 let (verdict, detail) = above_ei(&fig4);
+                let missing: Vec<String> = shown
+                    .iter()
+                    .filter(|(m, k)| {
+                        !fig4.iter().any(|r| {
+                            r.condition.mode() == Some(*m) && r.condition.metric() == Some(*k)
+                        })
+                    })
+                    .map(|(m, k)| format!("{} / {}", m.name(), k.name()))
+                    .collect();
+                let missing = if missing.is_empty() {
+                    String::new()
+                } else {
+                    format!(" This config has no {}: it is not judged.", missing.join(" and no "))
+                };
                 item(
                     &mut md,
                     format!(
                         "*The robot's three IBO conditions end above the baseline* (paper, Fig. \
                          4: preference / improvement, shaping / random, mixture / regular). \
-                         Rule: each is higher than EI. {} {detail}",
+                         Rule: each is higher than EI. {} {detail}{missing}",
                         verdict.show()
                     ),
                 );
@@ -1032,5 +1110,40 @@ noise_sd = 0.02
         assert!(v[0].starts_with("Inconclusive"), "{v:?}");
         let text = claims(&a, &table(&a));
         assert!(text.contains("on a plateau"), "{text}");
+    }
+
+    /// The resolution of "alike" follows the runs of the config. At 25 runs the bound is
+    /// 1 - t(0.95, 48) sqrt(2/25) = 1 - 1.6772 * 0.28284 = 0.5256 sd (t(0.95, 48) = 1.6772
+    /// from a t table; scipy.stats.t.ppf(0.95, 48) gives 1.67722), the sentence every committed
+    /// report carries; at 3 runs (t(0.95, 4) = 2.1318) the bound is negative.
+    #[test]
+    fn the_resolution_of_alike_follows_the_runs() {
+        let (bound, chance) = alike_resolution(25);
+        assert!((bound - 0.5256).abs() < 1e-3, "{bound}");
+        assert!((0.9..0.95).contains(&chance), "{chance}");
+        assert_eq!(
+            alike_sentence(25),
+            "With 25 runs per condition, two equal conditions are found alike about nine times \
+             in ten (the difference must stay below about 0.53 sd)."
+        );
+        let (bound, _) = alike_resolution(3);
+        assert!((bound - (1.0 - 2.1318 * (2.0f64 / 3.0).sqrt())).abs() < 1e-3, "{bound}");
+        assert!(alike_sentence(3).contains("can never be found alike"));
+        let (bound, chance) = alike_resolution(10);
+        assert!(bound > 0.0 && chance < 0.6, "{bound} {chance}");
+        assert!(alike_sentence(10).starts_with("With 10 runs per condition"));
+    }
+
+    /// Until the EI baseline and an IBO condition have finished runs, the claims section says
+    /// so, instead of claiming the config has neither.
+    #[test]
+    fn an_unfinished_experiment_has_no_claims_yet() {
+        let mut a = analysis(runs(100.0, 5.0, false), [runs(100.0, 5.0, false), vec![], vec![]]);
+        a.results.truncate(1); // only EI has finished runs
+        let text = claims(&a, &table(&a));
+        assert!(text.contains("No claim to check yet"), "{text}");
+        a.experiment.conditions.retain(|c| c.mode().is_none()); // a baselines-only config
+        let text = claims(&a, &table(&a));
+        assert!(text.contains("the config has no EI baseline or no IBO condition"), "{text}");
     }
 }

@@ -1,0 +1,86 @@
+//! `ibo experiment` as a user meets it: a missing config, Ctrl-C in the middle of a run and a
+//! rerun into the same folder.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+fn ibo(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_ibo")).args(args).output().expect("the ibo binary runs")
+}
+
+fn stderr(output: &Output) -> String {
+    String::from_utf8_lossy(&output.stderr).into_owned()
+}
+
+fn fresh_dir(name: &str) -> PathBuf {
+    let dir =
+        std::env::temp_dir().join(format!("ibo-experiment-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// The shipped quick config with longer runs, so that it is still running when interrupted.
+fn long_config(dir: &Path) -> PathBuf {
+    let quick =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../configs/quick.toml"))
+            .unwrap();
+    let text = quick.replace("episodes = 60", "episodes = 150").replace("runs = 6 ", "runs = 25");
+    assert_ne!(text, quick, "configs/quick.toml changed: update this test");
+    let path = dir.join("long.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// A config that cannot be read: the OS error once (it was printed twice).
+#[test]
+fn a_missing_config_names_the_os_error_once() {
+    let out = ibo(&["experiment", "/nonexistent/config.toml"]);
+    assert_eq!(out.status.code(), Some(1));
+    let text = stderr(&out);
+    assert!(text.contains("/nonexistent/config.toml"), "{text}");
+    assert_eq!(text.matches("os error 2").count(), 1, "{text}");
+}
+
+/// Ctrl-C stops the experiment with a hint where the finished runs are and how to go on (it
+/// said nothing); a rerun into the same folder without --resume is refused before the start
+/// line, with one hint in the CLI's flags.
+#[test]
+fn an_interrupted_experiment_says_how_to_go_on() {
+    let dir = fresh_dir("interrupt");
+    let config = long_config(&dir);
+    let out = dir.join("out");
+    let child = Command::new(env!("CARGO_BIN_EXE_ibo"))
+        .args(["experiment", config.to_str().unwrap(), "--out", out.to_str().unwrap()])
+        .args(["--jobs", "2", "--quiet"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let started = Instant::now();
+    while !out.join("results.sqlite").exists() {
+        assert!(started.elapsed() < Duration::from_secs(60), "no results database");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(500));
+    let status = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    assert!(status.success());
+    let output = child.wait_with_output().unwrap();
+    let text = stderr(&output);
+    assert_eq!(output.status.code(), Some(130), "{text}");
+    let hint = format!(
+        "ibo experiment stopped: every finished run is stored in {}; rerun the same command \
+         with --resume to go on",
+        out.display()
+    );
+    assert!(text.contains(&hint), "{text}");
+
+    let again = ibo(&["experiment", config.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let text = stderr(&again);
+    assert_eq!(again.status.code(), Some(1), "{text}");
+    assert!(!text.contains("conditions x"), "the start line came first: {text}");
+    assert!(text.contains("pass --resume to continue them, or another --out"), "{text}");
+    assert_eq!(text.matches("resume").count(), 1, "{text}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
