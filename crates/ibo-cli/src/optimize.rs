@@ -280,9 +280,11 @@ fn setup(args: &OptimizeArgs) -> Result<Setup> {
         let given = [args.metric.given(), args.dm.given()].concat();
         if !given.is_empty() {
             bail!(
-                "{} set how the decision maker is asked, and --mode {} never asks one: add \
-                 --mode preference, shaping or mixture, or drop {}",
+                "{} {} to the interactive modes (the decision maker, when it is asked and how \
+                 its answers move the proposal), and --mode {} never asks one: add --mode \
+                 preference, shaping or mixture, or drop {}",
                 given.join(", "),
+                if given.len() == 1 { "belongs" } else { "belong" },
                 mode.name(),
                 if given.len() == 1 { "it" } else { "them" }
             );

@@ -173,9 +173,12 @@ fn optimize_runs_a_local_environment() {
 #[test]
 fn interactive_settings_without_an_interactive_mode_are_refused() {
     let cases: [(&[&str], &str); 3] = [
-        (&["--dm-step", "0.3"], "--dm-step set how"),
-        (&["--every", "5", "--dm-dims", "1"], "--every, --dm-dims set how"),
-        (&["--mode", "baseline", "--metric", "improvement"], "--metric set how"),
+        (&["--dm-step", "0.3"], "--dm-step belongs to the interactive modes"),
+        (&["--every", "5", "--dm-dims", "1"], "--every, --dm-dims belong to the interactive modes"),
+        (
+            &["--mode", "baseline", "--metric", "improvement"],
+            "--metric belongs to the interactive modes",
+        ),
     ];
     for (extra, named) in cases {
         let args = [&["optimize", "--function", "branin", "--budget", "3"][..], extra].concat();

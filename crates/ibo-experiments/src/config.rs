@@ -5,9 +5,9 @@
 //! so that a config states everything a result depends on. The format (see `configs/quick.toml` for a complete, commented file):
 //!
 //! ```toml
-//! name = "quick"            # a label for the report
+//! name = "quick"            # the report's label and results folder (results/NAME)
 //! seed = 1                  # run r of every condition uses seeds derived from (seed, r)
-//! episodes = 40             # episodes per run, >= 1
+//! episodes = 40             # episodes per run, > optimizer.initial_points
 //! runs = 4                  # independent runs per condition, >= 1
 //!
 //! [task]
@@ -276,6 +276,41 @@ pub struct Experiment {
 /// Allowed environments (the shipped tasks).
 pub const ENVIRONMENTS: [&str; 6] = ibo_envs::TASK_NAMES;
 
+/// The checks of a config that is about to run, beyond [`Experiment::from_raw`]'s, which
+/// also reads the configs stored with results made before these checks existed (so that
+/// their reports can still be written).
+pub(crate) fn check_new(raw: &RawConfig, file: &str) -> Result<()> {
+    let bad = |key: &str, value: String, allowed: String| Error::ConfigValue {
+        file: file.to_string(),
+        key: key.to_string(),
+        value,
+        allowed,
+    };
+    let (episodes, initial_points) = (raw.episodes, raw.optimizer.initial_points);
+    if episodes <= initial_points {
+        return Err(bad(
+            "episodes",
+            episodes.to_string(),
+            format!(
+                "must exceed optimizer.initial_points = {initial_points}: the first \
+                 {initial_points} episodes of every run are the quasi-random design, the \
+                 same in every condition, so no condition could differ"
+            ),
+        ));
+    }
+    let name = raw.name.trim();
+    if name.is_empty() || name == "." || name == ".." || name.contains(['/', '\\']) {
+        return Err(bad(
+            "name",
+            format!("{:?}", raw.name),
+            "must be a plain folder name (no '/', not empty, not '.' or '..'): the results \
+             go to results/NAME unless --out is given"
+                .into(),
+        ));
+    }
+    Ok(())
+}
+
 /// A metric's settings as they are written in the config (`{ epsilon = 1.5 }`).
 fn as_toml(settings: &MetricConfig) -> String {
     match settings {
@@ -302,7 +337,9 @@ impl Experiment {
             file: file.to_string(),
             message: e.to_string().trim_end().to_string(),
         })?;
-        Self::from_raw(raw, file)
+        let experiment = Self::from_raw(raw, file)?;
+        check_new(&experiment.raw, file)?;
+        Ok(experiment)
     }
 
     /// Validates a parsed config.
@@ -323,27 +360,6 @@ impl Experiment {
         let runs = count("runs", raw.runs, "independent runs per condition")?;
         let initial_points =
             count("optimizer.initial_points", raw.optimizer.initial_points, "design points")?;
-        if episodes <= initial_points {
-            return Err(bad(
-                "episodes",
-                episodes.to_string(),
-                format!(
-                    "must exceed optimizer.initial_points = {initial_points}: the first \
-                     {initial_points} episodes of every run are the quasi-random design, the \
-                     same in every condition, so no condition could differ"
-                ),
-            ));
-        }
-        let name = raw.name.trim();
-        if name.is_empty() || name == "." || name == ".." || name.contains(['/', '\\']) {
-            return Err(bad(
-                "name",
-                format!("{:?}", raw.name),
-                "must be a plain folder name (no '/', not empty, not '.' or '..'): the results \
-                 go to results/NAME unless --out is given"
-                    .into(),
-            ));
-        }
         let candidates =
             count("optimizer.candidates", raw.optimizer.candidates, "candidates per ask")?;
         let mut in_flight: Vec<usize> = Vec::new();

@@ -173,6 +173,7 @@ impl Sweep {
         let base: RawConfig =
             table.try_into().map_err(|e: toml::de::Error| syntax(e.to_string()))?;
         let experiment = Experiment::from_raw(base.clone(), &file)?;
+        crate::config::check_new(&base, &file)?;
         let ibo: Vec<&Condition> =
             experiment.conditions.iter().filter(|c| c.mode().is_some()).collect();
         let [condition] = ibo.as_slice() else {

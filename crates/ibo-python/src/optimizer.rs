@@ -133,6 +133,27 @@ impl PyOptimizer {
     /// The optimizer, once no other thread holds it (see [`Shared`]). No call holds it while
     /// it runs Python code, so re-entry can only come from a finalizer run by the garbage
     /// collector during such a call: an error, not a wait for itself.
+    /// Hands the points of an ask over to the caller as `array`, with the lock released (a
+    /// signal handler may use this optimizer). Python's signal handlers run last: a Ctrl-C that
+    /// arrived while the GIL was released raises its `KeyboardInterrupt` here or while the
+    /// array was built. Then the caller never sees the points, and they are given up instead
+    /// of staying pending for the rest of the run.
+    fn handed_over<'py>(
+        &self,
+        py: Python<'py>,
+        array: PyResult<Bound<'py, PyAny>>,
+        asked: &[Vec<f64>],
+    ) -> PyResult<Bound<'py, PyAny>> {
+        array.and_then(|array| py.check_signals().map(|()| array)).inspect_err(|_| {
+            if let Ok(mut inner) = self.lock(py) {
+                for x in asked {
+                    // Pending a moment ago; told or abandoned since only by a signal handler.
+                    let _ = inner.abandon(x);
+                }
+            }
+        })
+    }
+
     pub(crate) fn lock(&self, py: Python<'_>) -> PyResult<Held<'_, Optimizer>> {
         self.inner.lock(py).map_err(|wait| match wait {
             Wait::Reentered => errors::IboError::new_err(
@@ -204,12 +225,12 @@ impl PyOptimizer {
     /// released while the model is fitted and the acquisition maximized. On an error nothing
     /// changes; a Ctrl-C during the ask raises `KeyboardInterrupt` and leaves no point pending.
     fn ask<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let mut guard = self.lock(py)?;
-        let inner: &mut Optimizer = &mut guard;
-        let x = py.detach(|| inner.ask()).map_err(errors::core)?;
-        given_up_if_interrupted(py, &mut guard, std::slice::from_ref(&x))?;
-        drop(guard);
-        array1(py, &x)
+        let x = {
+            let mut guard = self.lock(py)?;
+            let inner: &mut Optimizer = &mut guard;
+            py.detach(|| inner.ask()).map_err(errors::core)?
+        };
+        self.handed_over(py, array1(py, &x), std::slice::from_ref(&x))
     }
 
     /// `q` points to evaluate at once (several workers), a numpy array of shape `(q, d)`.
@@ -218,13 +239,13 @@ impl PyOptimizer {
     /// nothing changes; a Ctrl-C during the ask raises `KeyboardInterrupt` and leaves none of
     /// the `q` points pending.
     fn ask_batch<'py>(&self, py: Python<'py>, q: usize) -> PyResult<Bound<'py, PyAny>> {
-        let mut guard = self.lock(py)?;
-        let inner: &mut Optimizer = &mut guard;
-        let points = py.detach(|| inner.ask_batch(q)).map_err(errors::core)?;
-        given_up_if_interrupted(py, &mut guard, &points)?;
-        let dim = guard.space().dim();
-        drop(guard);
-        array2(py, &points, dim)
+        let (points, dim) = {
+            let mut guard = self.lock(py)?;
+            let inner: &mut Optimizer = &mut guard;
+            let points = py.detach(|| inner.ask_batch(q)).map_err(errors::core)?;
+            (points, guard.space().dim())
+        };
+        self.handed_over(py, array2(py, &points, dim), &points)
     }
 
     /// Records that `x` (length `d`, inside the bounds) has the finite value `y`. Any point
@@ -437,22 +458,6 @@ impl PyOptimizer {
             inner.config().seed
         ))
     }
-}
-
-/// Runs Python's signal handlers after an ask: a Ctrl-C that arrived while the GIL was released
-/// raises its `KeyboardInterrupt` here, and the points just asked, which the caller will never
-/// see, are given up instead of staying pending for the rest of the run.
-fn given_up_if_interrupted(
-    py: Python<'_>,
-    optimizer: &mut Optimizer,
-    asked: &[Vec<f64>],
-) -> PyResult<()> {
-    py.check_signals().inspect_err(|_| {
-        for x in asked {
-            // Each point was pending a moment ago, so abandoning it cannot fail.
-            let _ = optimizer.abandon(x);
-        }
-    })
 }
 
 // Copies out of a locked optimizer, so that numpy (which may run the garbage collector and

@@ -387,8 +387,9 @@ impl PyInteractiveSession {
                     let borrowed = simulated.try_borrow_mut().map_err(|_| {
                         IboError::new_err(
                             "this SimulatedDecisionMaker is answering for another run right now \
-                             (a session in another thread): give each session that runs at the \
-                             same time a decision maker of its own, e.g. with its own seed=",
+                             (in another thread, or the run whose callback this is): give each \
+                             run at the same time a decision maker of its own, e.g. with its own \
+                             seed=",
                         )
                     })?;
                     let inner = borrowed.inner.clone();

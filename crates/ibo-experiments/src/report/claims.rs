@@ -4,7 +4,7 @@
 use super::analysis::{table, Analysis, TableRow};
 use super::{fmt, fmt_p, paper_figure, pretty, ALPHA};
 use crate::condition::{Baseline, Condition, MetricName};
-use crate::stats::{mann_whitney_u, t_cdf, t_quantile, tost_welch};
+use crate::stats::{mann_whitney_u, t_quantile, tost_welch};
 use ibo_interactive::{MetricConfig, Mode, RateBase};
 use std::fmt::Write;
 
@@ -263,32 +263,39 @@ impl Bounds {
     }
 }
 
-/// How the equivalence test at a margin of one sd resolves with `runs` runs per condition:
-/// the difference of two means, in sd, below which they are found alike,
-/// `1 - t(1 - ALPHA, 2 runs - 2) sqrt(2 / runs)`, and the chance that two conditions with
-/// equal means and the same spread stay below it. The bound is at most 0 when so few runs can
-/// never be found alike.
+/// Draws of [`alike_resolution`]'s simulation: its chance is within about 0.7 % of the exact
+/// one, well inside the tenths the report states.
+const ALIKE_DRAWS: usize = 4000;
+
+/// How the equivalence test at a margin of EI's sd resolves with `runs` runs per condition:
+/// the difference of two means, in sd, below which they are found alike when both samples'
+/// sds come out as the true one, `1 - t(1 - ALPHA, 2 runs - 2) sqrt(2 / runs)`, and the
+/// chance that two conditions with equal means and spread are found alike. The chance is
+/// simulated with the report's own test (normal returns, [`ALIKE_DRAWS`] seeded draws), since
+/// the margin and the standard errors are estimates: with 6 runs the bound is negative, yet a
+/// sample of small spread is found alike now and then.
 fn alike_resolution(runs: usize) -> (f64, f64) {
     if runs < 2 {
         return (0.0, 0.0);
     }
     let n = runs as f64;
-    let df = 2.0 * n - 2.0;
-    let se = (2.0 / n).sqrt();
-    let bound = 1.0 - t_quantile(1.0 - ALPHA, df) * se;
-    let chance = if bound > 0.0 { 2.0 * t_cdf(bound / se, df) - 1.0 } else { 0.0 };
-    (bound, chance)
+    let bound = 1.0 - t_quantile(1.0 - ALPHA, 2.0 * n - 2.0) * (2.0 / n).sqrt();
+    let mut rng = ibo_core::Rng::seed_from_u64(runs as u64);
+    let mut alike = 0;
+    for _ in 0..ALIKE_DRAWS {
+        let ei: Vec<f64> = (0..runs).map(|_| rng.normal()).collect();
+        let other: Vec<f64> = (0..runs).map(|_| rng.normal()).collect();
+        let margin = crate::stats::variance(&ei).sqrt();
+        if margin > 0.0 && tost_welch(&other, &ei, margin).is_ok_and(|p| p < ALPHA) {
+            alike += 1;
+        }
+    }
+    (bound, alike as f64 / ALIKE_DRAWS as f64)
 }
 
 /// The report's sentence on [`alike_resolution`].
 fn alike_sentence(runs: usize) -> String {
     let (bound, chance) = alike_resolution(runs);
-    if bound <= 0.0 {
-        return format!(
-            "With {runs} runs per condition, two equal conditions can never be found alike: a \
-             margin of one sd is finer than so few runs resolve."
-        );
-    }
     const TENTHS: [&str; 11] = [
         "almost never",
         "about once in ten times",
@@ -302,11 +309,20 @@ fn alike_sentence(runs: usize) -> String {
         "about nine times in ten",
         "nearly always",
     ];
-    let tenths = TENTHS[((chance * 10.0).round() as usize).min(10)];
-    format!(
-        "With {runs} runs per condition, two equal conditions are found alike {tenths} (the \
-         difference must stay below about {bound:.2} sd)."
-    )
+    let found = if chance == 0.0 {
+        "can never be found alike".to_string()
+    } else {
+        format!("are found alike {}", TENTHS[((chance * 10.0).round() as usize).min(10)])
+    };
+    let why = if chance == 0.0 {
+        "a margin of one sd is finer than so few runs resolve".to_string()
+    } else if bound > 0.0 {
+        format!("the difference must stay below about {bound:.2} sd")
+    } else {
+        "so few runs resolve a margin of one sd only when a sample's spread comes out small"
+            .to_string()
+    };
+    format!("With {runs} runs per condition, two equal conditions {found} ({why}).")
 }
 
 /// The section that checks the paper's claims.
@@ -702,19 +718,24 @@ fn claims(analysis: &Analysis, rows: &[TableRow]) -> String {
                 .collect();
             if !fig4.is_empty() {
                 let (verdict, detail) = above_ei(&fig4);
+                // Conditions of the figure that the config does not list (not those that have
+                // no finished run yet: the report of an unfinished experiment says so above).
                 let missing: Vec<String> = shown
                     .iter()
                     .filter(|(m, k)| {
-                        !fig4.iter().any(|r| {
-                            r.condition.mode() == Some(*m) && r.condition.metric() == Some(*k)
-                        })
+                        !exp.conditions
+                            .iter()
+                            .any(|c| c.mode() == Some(*m) && c.metric() == Some(*k))
                     })
                     .map(|(m, k)| format!("{} / {}", m.name(), k.name()))
                     .collect();
-                let missing = if missing.is_empty() {
-                    String::new()
-                } else {
-                    format!(" This config has no {}: it is not judged.", missing.join(" and no "))
+                let missing = match missing.len() {
+                    0 => String::new(),
+                    1 => format!(" This config has no {}: it is not judged.", missing[0]),
+                    _ => format!(
+                        " This config has no {}: they are not judged.",
+                        missing.join(" and no ")
+                    ),
                 };
                 item(
                     &mut md,
@@ -1114,24 +1135,30 @@ noise_sd = 0.02
 
     /// The resolution of "alike" follows the runs of the config. At 25 runs the bound is
     /// 1 - t(0.95, 48) sqrt(2/25) = 1 - 1.6772 * 0.28284 = 0.5256 sd (t(0.95, 48) = 1.6772
-    /// from a t table; scipy.stats.t.ppf(0.95, 48) gives 1.67722), the sentence every committed
-    /// report carries; at 3 runs (t(0.95, 4) = 2.1318) the bound is negative.
+    /// from a t table; scipy.stats.t.ppf(0.95, 48) gives 1.67722), the sentence every 25-run
+    /// report carries. The chances are checked against a reviewer's independent Monte Carlo
+    /// of the same TOST (20 000 draws, Python): 0.8 % at 5 runs, 6.3 % at 6, 35.5 % at 10,
+    /// 91 % at 25. At 3 and 4 runs no sample can be found alike: that needs
+    /// t(0.95, n - 1) < sqrt(n) even when the second sample has no spread (2.92 > 1.73, 2.35 > 2).
     #[test]
     fn the_resolution_of_alike_follows_the_runs() {
         let (bound, chance) = alike_resolution(25);
         assert!((bound - 0.5256).abs() < 1e-3, "{bound}");
-        assert!((0.9..0.95).contains(&chance), "{chance}");
+        assert!((0.88..0.94).contains(&chance), "{chance}");
         assert_eq!(
             alike_sentence(25),
             "With 25 runs per condition, two equal conditions are found alike about nine times \
              in ten (the difference must stay below about 0.53 sd)."
         );
-        let (bound, _) = alike_resolution(3);
-        assert!((bound - (1.0 - 2.1318 * (2.0f64 / 3.0).sqrt())).abs() < 1e-3, "{bound}");
-        assert!(alike_sentence(3).contains("can never be found alike"));
-        let (bound, chance) = alike_resolution(10);
-        assert!(bound > 0.0 && chance < 0.6, "{bound} {chance}");
-        assert!(alike_sentence(10).starts_with("With 10 runs per condition"));
+        for (runs, low, high) in [(5, 0.0, 0.03), (6, 0.03, 0.10), (10, 0.31, 0.40)] {
+            let (_, chance) = alike_resolution(runs);
+            assert!((low..high).contains(&chance), "{runs} runs: {chance}");
+        }
+        for runs in [3, 4] {
+            assert!(alike_resolution(runs).1 <= 0.0, "{runs} runs");
+            assert!(alike_sentence(runs).contains("can never be found alike"), "{runs}");
+        }
+        assert!(alike_sentence(6).contains("only when a sample's spread comes out small"));
     }
 
     /// Until the EI baseline and an IBO condition have finished runs, the claims section says
