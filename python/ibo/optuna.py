@@ -13,9 +13,10 @@ studies only.
 
 Within one study, trials are told to one ibo optimizer in the order they complete, so a
 sequential study asks exactly the points ``ibo.Optimizer`` would. A trial's point is pending
-while the trial runs (with ``n_jobs > 1`` later asks keep away from it); when it ends, its point
-is given up (``Optimizer.abandon``) and, if it completed, its parameters are told at the next
-ask. The sampler may be shared by the threads of ``study.optimize(..., n_jobs=N)``.
+while the trial runs (with ``n_jobs > 1`` later asks keep away from it). When it completes, its
+parameters are told at once; a trial that is pruned or fails gives its point up
+(``Optimizer.abandon``: it has no value, and a later trial may ask it again). The sampler may be
+shared by the threads of ``study.optimize(..., n_jobs=N)``.
 """
 
 import math
@@ -174,15 +175,32 @@ class IboSampler(BaseSampler):
                     values: Optional[Sequence[float]]) -> None:
         with self._lock:
             asked = self._asked.pop(trial.number, None)
-            # The asked point is no longer pending: a completed trial's point (as its params
-            # say, which an enqueued trial may have set otherwise) is told at the next ask,
-            # and any other trial gives its point up.
-            if asked is not None:
-                optimizer, x = asked
+            # The asked point is no longer pending. A completed trial's point (as its params
+            # say, which an enqueued trial may have set otherwise) is told now: Optuna marks
+            # the trial complete only after this call, so a trial of another thread that asks
+            # in between would not see it, and with the point neither pending nor told it
+            # could be asked again. Any other trial gives its point up.
+            if asked is None:
+                return
+            optimizer, x = asked
+            cache = self._cache
+            if (state == TrialState.COMPLETE and values is not None and len(values) == 1
+                    and math.isfinite(values[0]) and cache is not None and cache[3] is optimizer
+                    and trial.number not in cache[2]
+                    and all(n in trial.params for n in cache[1])):
+                names, told = cache[1], cache[2]
+                point = self._point(trial, names, trial.distributions)
                 try:
                     optimizer.abandon(x)
                 except ValueError:  # told meanwhile (the same point by another trial)
                     pass
+                optimizer.tell(point, float(values[0]))
+                told.add(trial.number)
+                return
+            try:
+                optimizer.abandon(x)
+            except ValueError:  # told meanwhile (the same point by another trial)
+                pass
 
     def sample_independent(self, study: Study, trial: FrozenTrial, param_name: str,
                            param_distribution: BaseDistribution) -> Any:

@@ -92,15 +92,19 @@ def test_failed_and_pruned_trials_are_not_told():
     assert len(complete) < 16
     assert abs(study.best_params["x"] - 0.25) < 0.05
     # Every ended trial gave its point up: nothing stays pending for later asks to keep away
-    # from. (The last completed trial is told at the next ask.)
+    # from. Every completed trial is told as it ends (the last one used to wait for the next
+    # ask), the failed and pruned ones are not.
     optimizer = sampler._cache[3]
-    assert optimizer.pending.shape[0] == 0 and len(optimizer) == len(complete) - 1
+    assert optimizer.pending.shape[0] == 0 and len(optimizer) == len(complete)
 
 
 def test_a_study_with_two_threads_tells_every_completed_trial():
     """study.optimize(n_jobs=2): both threads ask and tell the one optimizer, which is never
     rebuilt although trials complete out of order (a rebuilt one asked design point 0 again);
-    every completed trial is told once, no point is asked twice, and none stays pending."""
+    every completed trial is told once, as it completes (Optuna stores it as complete only after
+    the sampler's after_trial, so a trial told at the next ask could be asked again by the other
+    thread in between), no completed trial's point is asked again, and none stays pending. A
+    pruned trial's point is given up: it has no value, and a later trial may ask it again."""
     def objective(trial):
         x = trial.suggest_float("x", -1.0, 1.0)
         y = trial.suggest_float("y", -1.0, 1.0)
@@ -117,14 +121,14 @@ def test_a_study_with_two_threads_tells_every_completed_trial():
     complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
     assert len(study.trials) == 30 and len(complete) == 24
     assert len(optimizers) == 1
-    points = {(t.params["x"], t.params["y"]) for t in study.trials}
-    assert len(points) == 30
-    # One more ask tells every completed trial; then only that ask is pending.
-    assert sampler._cache[3].pending.shape[0] == 0
-    sampler.sample_relative(study, study.ask(), sampler.infer_relative_search_space(study, None))
+    points = {(t.params["x"], t.params["y"]) for t in complete}
+    assert len(points) == 24
+    # Every completed trial is told by the time the study ends, and nothing is pending.
     optimizer = sampler._cache[3]
     assert len(optimizer) == 24, len(optimizer)
-    assert optimizer.pending.shape[0] == 1
+    assert optimizer.pending.shape[0] == 0
+    sampler.sample_relative(study, study.ask(), sampler.infer_relative_search_space(study, None))
+    assert len(sampler._cache[3]) == 24 and sampler._cache[3].pending.shape[0] == 1
     assert study.best_value < 0.05
 
 
