@@ -183,24 +183,18 @@ class IboSampler(BaseSampler):
             if asked is None:
                 return
             optimizer, x = asked
+            try:
+                optimizer.abandon(x)
+            except ValueError:  # told meanwhile (the same point by another trial)
+                pass
             cache = self._cache
             if (state == TrialState.COMPLETE and values is not None and len(values) == 1
                     and math.isfinite(values[0]) and cache is not None and cache[3] is optimizer
                     and trial.number not in cache[2]
                     and all(n in trial.params for n in cache[1])):
-                names, told = cache[1], cache[2]
-                point = self._point(trial, names, trial.distributions)
-                try:
-                    optimizer.abandon(x)
-                except ValueError:  # told meanwhile (the same point by another trial)
-                    pass
-                optimizer.tell(point, float(values[0]))
-                told.add(trial.number)
-                return
-            try:
-                optimizer.abandon(x)
-            except ValueError:  # told meanwhile (the same point by another trial)
-                pass
+                optimizer.tell(self._point(trial, cache[1], trial.distributions),
+                               float(values[0]))
+                cache[2].add(trial.number)
 
     def sample_independent(self, study: Study, trial: FrozenTrial, param_name: str,
                            param_distribution: BaseDistribution) -> Any:
