@@ -33,6 +33,19 @@ fn long_config(dir: &Path) -> PathBuf {
     path
 }
 
+/// How many runs the results database at `file` holds as finished; 0 while it does not exist
+/// yet or is busy. Opened read-only, so that it never writes into the running experiment.
+fn finished_runs(file: &Path) -> i64 {
+    use rusqlite::{Connection, OpenFlags};
+    if !file.exists() {
+        return 0;
+    }
+    let Ok(connection) = Connection::open_with_flags(file, OpenFlags::SQLITE_OPEN_READ_ONLY) else {
+        return 0;
+    };
+    connection.query_row("SELECT COUNT(*) FROM runs", [], |row| row.get(0)).unwrap_or(0)
+}
+
 /// A config that cannot be read: the OS error once (it was printed twice).
 #[test]
 fn a_missing_config_names_the_os_error_once() {
@@ -58,12 +71,14 @@ fn an_interrupted_experiment_says_how_to_go_on() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
+    // Interrupted once a run is stored, so that the rerun has results to refuse (a fixed wait
+    // after the database appeared once came before anything was stored, and the rerun then
+    // rightly started afresh).
     let started = Instant::now();
-    while !out.join("results.sqlite").exists() {
-        assert!(started.elapsed() < Duration::from_secs(60), "no results database");
+    while finished_runs(&out.join("results.sqlite")) == 0 {
+        assert!(started.elapsed() < Duration::from_secs(120), "no run finished in 120 s");
         std::thread::sleep(Duration::from_millis(20));
     }
-    std::thread::sleep(Duration::from_millis(500));
     let status = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
     assert!(status.success());
     let output = child.wait_with_output().unwrap();
