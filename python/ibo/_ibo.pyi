@@ -36,6 +36,7 @@ class Optimizer:
         pending_fantasy: str = "believer",
         output_warping: str = "yeo-johnson",
         prior_mean: str = "alternating",
+        augmented_ei: bool = False,
         seed: int = 0,
     ) -> None: ...
     def ask(self) -> npt.NDArray[np.float64]: ...

@@ -352,3 +352,27 @@ def test_the_parameter_of_another_acquisition_is_refused():
     assert ucb["config"]["acquisition"] == {"kind": "ucb", "lambda": 3.0}
     assert ei["config"]["acquisition"] == {"kind": "ei", "kappa": 0.1}
     assert default["config"]["acquisition"] == {"kind": "log-ei", "kappa": 0.0}
+
+
+def test_augmented_ei_reaches_the_core():
+    bounds = [(0.0, 1.0)] * 2
+    assert ibo.Optimizer(bounds).config["augmented_ei"] is False
+    rng = np.random.default_rng(3)
+
+    def noisy(x):
+        return -float(np.sum((np.asarray(x) - 0.4) ** 2)) + 0.05 * float(rng.normal())
+    asks = {}
+    for augmented in (False, True):
+        rng = np.random.default_rng(3)
+        opt = ibo.Optimizer(bounds, augmented_ei=augmented, seed=5)
+        assert opt.config["augmented_ei"] is augmented
+        for _ in range(30):
+            x = opt.ask()
+            opt.tell(x, noisy(x))
+        asks[augmented] = opt.X
+        assert ibo.Optimizer.from_state(opt.state()).config["augmented_ei"] is augmented
+    # The same noise draws and the same design; the noisy fit weights the asks differently.
+    assert np.array_equal(asks[False][:10], asks[True][:10])
+    assert not np.array_equal(asks[False], asks[True])
+    with pytest.raises(ValueError, match="augmented_ei.*EI and log-EI only"):
+        ibo.Optimizer(bounds, acquisition="ucb", augmented_ei=True)

@@ -100,6 +100,11 @@ pub struct OptimizeArgs {
     /// standardized returns (zero, the paper's GP).
     #[arg(long, default_value = "alternating", value_parser = Choice::<PriorMeanArg>::new("prior-mean"))]
     pub prior_mean: PriorMeanArg,
+    /// For noisy returns: weight EI and log-EI by what one more sample at a point would tell
+    /// given the fitted noise (augmented EI, Huang et al. 2006), so that asks stop crowding the
+    /// best point; plain EI while the fitted noise is at its floor.
+    #[arg(long)]
+    pub augmented_ei: bool,
     /// Candidates per ask.
     #[arg(long, default_value_t = 1024)]
     pub candidates: usize,
@@ -355,7 +360,16 @@ fn setup(args: &OptimizeArgs) -> Result<Setup> {
     config.fit.lengthscales = args.lengthscales.into();
     config.output_warping = args.output_warping.into();
     config.fit.prior_mean = args.prior_mean.into();
+    config.augmented_ei = args.augmented_ei;
     config.acquisition = acquisition(args)?;
+    if args.augmented_ei
+        && !matches!(config.acquisition, Acquisition::Ei { .. } | Acquisition::LogEi { .. })
+    {
+        bail!(
+            "--augmented-ei weights EI and log-EI only: choose --acquisition ei or log-ei, or \
+             drop --augmented-ei"
+        );
+    }
     config.initial_points = args.init;
     config.candidates = args.candidates;
     config.polish_starts = args.polish_starts;

@@ -62,6 +62,10 @@ fn bad_arguments_are_refused() {
     fails_with(&["optimize", "--function", "branin", "--kernel", "cosine"], "unknown kernel");
     fails_with(&["optimize", "--function", "branin", "--acquisition", "ts"], "unknown acquisition");
     fails_with(&["optimize", "--function", "branin", "--prior-mean", "linear"], "--prior-mean");
+    fails_with(
+        &["optimize", "--function", "branin", "--acquisition", "ucb", "--augmented-ei"],
+        "EI and log-EI only",
+    );
 }
 
 /// Each prior mean runs, and the paper's (zero) asks other points than the default once the

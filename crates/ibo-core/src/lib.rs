@@ -40,7 +40,8 @@ pub use objective::{
     ObjectiveError, Outcome, Threads,
 };
 pub use optimizer::{
-    Direction, Observation, Optimizer, OptimizerConfig, PendingFantasy, Recommendation,
+    augmented_ei_factor, Direction, Observation, Optimizer, OptimizerConfig, PendingFantasy,
+    Recommendation,
 };
 pub use rng::Rng;
 pub use space::{Parameter, Space};

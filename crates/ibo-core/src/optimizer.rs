@@ -114,6 +114,15 @@ pub struct OptimizerConfig {
     /// States saved before this setting load with none.
     #[serde(default)]
     pub output_warping: OutputWarping,
+    /// EI and log-EI times the augmented-EI factor `1 - s_n / sqrt(s^2 + s_n^2)` (Huang, Allen,
+    /// Notz and Zeng 2006, "Global optimization of stochastic black-box systems via sequential
+    /// kriging meta-models", J. Global Optim. 34), with `s` the posterior standard
+    /// deviation at the candidate and `s_n^2` the fitted noise variance above the noise floor:
+    /// a point where one more noisy sample would tell little is worth less. A fit at the
+    /// floor (a noiseless objective) leaves EI as it is; PI and UCB are never changed. Off by
+    /// default (and in states saved before this setting); see [`augmented_ei_factor`].
+    #[serde(default)]
+    pub augmented_ei: bool,
     /// Seed of the design shift and the candidates.
     pub seed: u64,
 }
@@ -178,6 +187,7 @@ impl OptimizerConfig {
             fit: FitOptions::default(),
             pending_fantasy: PendingFantasy::default(),
             output_warping: OutputWarping::YeoJohnson,
+            augmented_ei: false,
             seed: 0,
         }
     }
@@ -185,6 +195,14 @@ impl OptimizerConfig {
     /// Checks every setting; [`Optimizer::new`] calls it.
     pub fn validate(&self) -> Result<()> {
         self.acquisition.validate()?;
+        if self.augmented_ei
+            && matches!(self.acquisition, Acquisition::Pi { .. } | Acquisition::Ucb { .. })
+        {
+            return Err(invalid(
+                "augmented_ei",
+                "weights EI and log-EI only: choose the acquisition ei or log-ei, or leave it off",
+            ));
+        }
         self.fit.validate()?;
         if self.candidates == 0 {
             return Err(invalid("candidates", "must be at least 1"));
@@ -833,6 +851,13 @@ impl Optimizer {
         // noiseless observations that is the best observed (standardized) value; with noise it
         // is not one lucky draw.
         let best = model.gp.training_means().into_iter().fold(f64::NEG_INFINITY, f64::max);
+        let noise_sd = match acquisition {
+            Acquisition::Ei { .. } | Acquisition::LogEi { .. } if self.config.augmented_ei => {
+                let floor = self.config.fit.noise_variance_bounds.0;
+                (model.gp.hyperparameters().noise_variance - floor).max(0.0).sqrt()
+            }
+            _ => 0.0,
+        };
         let polish_box = sampler.polish_box(dim);
         let mut candidates = sampler.sample(self.config.candidates, dim, rng);
         if self.config.local_candidates > 0 {
@@ -862,7 +887,9 @@ impl Optimizer {
             .iter()
             .zip(&vars)
             .map(|(m, v)| {
-                let s = acquisition.value(*m, v.sqrt(), best);
+                let std = v.sqrt();
+                // Polished acquisitions are logarithms (EI is polished as log-EI).
+                let s = acquisition.value(*m, std, best) + augmented_ei_factor(noise_sd, std).0;
                 if s.is_nan() {
                     f64::NEG_INFINITY
                 } else {
@@ -898,6 +925,8 @@ impl Optimizer {
                     (MIN_STD, 0.0)
                 };
                 let (value, d_mean, d_std) = acquisition.value_and_gradient(p.mean, s, best);
+                let (log_factor, d_log_factor) = augmented_ei_factor(noise_sd, s);
+                let (value, d_std) = (value + log_factor, d_std + d_log_factor);
                 let grad = (0..dim)
                     .map(|t| {
                         -(d_mean * p.mean_gradient[t] + d_std * ds_dvar * p.variance_gradient[t])
@@ -954,6 +983,21 @@ impl Optimizer {
             .map(<[f64]>::to_vec)
             .unwrap_or(best)
     }
+}
+
+/// The logarithm of the augmented-EI factor `1 - noise_sd / sqrt(std^2 + noise_sd^2)` (see
+/// [`OptimizerConfig::augmented_ei`]) and its derivative in `std`; `(0, 0)` without noise.
+pub fn augmented_ei_factor(noise_sd: f64, std: f64) -> (f64, f64) {
+    if noise_sd <= 0.0 {
+        return (0.0, 0.0);
+    }
+    let total = (std * std + noise_sd * noise_sd).sqrt();
+    let r = noise_sd / total;
+    if r >= 1.0 {
+        // std is below rounding of noise_sd: a repeat of a told point is worth nothing.
+        return (f64::NEG_INFINITY, 0.0);
+    }
+    ((-r).ln_1p(), noise_sd * std / (total * total * total) / (1.0 - r))
 }
 
 /// The default [`OptimizerConfig::refit_growth`]: on the peer suite's budgets (n <= 100) it

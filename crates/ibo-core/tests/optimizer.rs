@@ -619,3 +619,61 @@ fn the_prior_mean_value_is_what_predictions_revert_to() {
         }
     }
 }
+
+/// The augmented-EI factor `1 - s_n / sqrt(s^2 + s_n^2)` of Huang, Allen, Notz and Zeng (2006,
+/// J. Global Optim. 34), as a logarithm: at `s = s_n = 0.5` it is `1 - 1/sqrt(2) = 0.2928932`,
+/// at `s = 3, s_n = 4` it is `1 - 4/5 = 0.2` (both by hand); without noise it is 1; the
+/// derivative in `s` agrees with central differences.
+#[test]
+fn augmented_ei_factor_matches_its_formula_and_derivative() {
+    use ibo_core::augmented_ei_factor;
+    let (log_f, _) = augmented_ei_factor(0.5, 0.5);
+    assert!((log_f.exp() - (1.0 - 0.5f64.sqrt())).abs() < 1e-14, "{}", log_f.exp());
+    assert!((augmented_ei_factor(4.0, 3.0).0.exp() - 0.2).abs() < 1e-14);
+    assert_eq!(augmented_ei_factor(0.0, 0.3), (0.0, 0.0));
+    let at_a_told_point = augmented_ei_factor(0.1, 0.0).0;
+    assert!(at_a_told_point.is_infinite() && at_a_told_point < 0.0);
+    for (noise, s) in [(0.5, 0.5), (0.01, 0.2), (0.3, 0.02), (1e-3, 1e-3)] {
+        let h = 1e-6 * s;
+        let numeric =
+            (augmented_ei_factor(noise, s + h).0 - augmented_ei_factor(noise, s - h).0) / (2.0 * h);
+        let analytic = augmented_ei_factor(noise, s).1;
+        assert!(
+            (numeric - analytic).abs() <= 1e-6 * analytic.abs().max(1.0),
+            "noise {noise}, s {s}: {analytic} against {numeric}"
+        );
+    }
+}
+
+/// On a noisy objective plain log-EI keeps sampling next to its best point (each sample there
+/// looks as promising as the last: the incumbent is a posterior mean with the same noise), and
+/// augmented EI spreads its asks (4 seeds, 30 asks each).
+#[test]
+fn augmented_ei_spreads_asks_under_noise() {
+    let space = Space::from_bounds(&[(0.0, 1.0), (0.0, 1.0)]).unwrap();
+    let f = |x: &[f64]| -((x[0] - 0.3).powi(2) + (x[1] - 0.6).powi(2));
+    let crowded = |augmented: bool, seed: u64| {
+        let mut c = OptimizerConfig::new(space.clone());
+        c.augmented_ei = augmented;
+        c.seed = seed;
+        let mut opt = Optimizer::new(c).unwrap();
+        let mut noise = ibo_core::Rng::seed_from_u64(seed + 100);
+        for _ in 0..40 {
+            let x = opt.ask().unwrap();
+            opt.tell(&x, f(&x) + 0.05 * noise.normal()).unwrap();
+        }
+        // Asks within 0.01 of an earlier point.
+        let xs: Vec<&Vec<f64>> = opt.observations().iter().map(|o| &o.x).collect();
+        (10..xs.len())
+            .filter(|&i| {
+                xs[..i].iter().any(|p| {
+                    p.iter().zip(xs[i]).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt() < 0.01
+                })
+            })
+            .count()
+    };
+    let plain: usize = (0..4).map(|seed| crowded(false, seed)).sum();
+    let augmented: usize = (0..4).map(|seed| crowded(true, seed)).sum();
+    // Measured: 26 against 47 of 120 asks.
+    assert!(augmented * 3 <= plain * 2, "asks next to earlier ones: {augmented} against {plain}");
+}

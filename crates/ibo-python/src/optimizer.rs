@@ -59,6 +59,7 @@ pub fn config(
     pending_fantasy: &str,
     output_warping: &str,
     prior_mean: &str,
+    augmented_ei: bool,
     seed: u64,
 ) -> PyResult<OptimizerConfig> {
     let mut config = OptimizerConfig::new(space);
@@ -85,6 +86,7 @@ pub fn config(
     config.pending_fantasy = pending_fantasy.parse().map_err(errors::core)?;
     config.output_warping = output_warping.parse().map_err(errors::core)?;
     config.fit.prior_mean = prior_mean.parse().map_err(errors::core)?;
+    config.augmented_ei = augmented_ei;
     config.seed = seed;
     config.validate().map_err(errors::core)?;
     Ok(config)
@@ -112,7 +114,10 @@ pub fn config(
 /// constant, `predict` and `recommend` use it; `prior_mean_value` gives the mean in your units.
 /// The `acquisition` is `"log-ei"` (default), `"ei"`, `"pi"` or
 /// `"ucb"`, with margin `kappa` (EI, log-EI, PI; default 0) or weight `ucb_lambda` (UCB;
-/// default 2); the parameter of the other kind is refused. The first
+/// default 2); the parameter of the other kind is refused. With `augmented_ei=True`, for
+/// noisy returns, EI and log-EI are weighted by how much one more sample at a point would
+/// tell given the fitted noise (Huang et al. 2006's augmented EI), so the asks stop crowding
+/// the best point; with the noise fitted at its floor it is plain EI. The first
 /// `initial_points` asks are a quasi-random design (with points pending, until told and pending
 /// points fill it). Everything is seeded by `seed`: the same
 /// seed and the same told values give the same points, in Python as in Rust.
@@ -173,7 +178,7 @@ impl PyOptimizer {
         kappa=None, ucb_lambda=None, initial_points=10, candidates=1024, local_candidates=256,
         polish_starts=4, polish_iterations=20, lengthscale_prior=false, lengthscales="ard",
         lengthscale_spread=0.5, pending_fantasy="believer", output_warping="yeo-johnson",
-        prior_mean="alternating", seed=0
+        prior_mean="alternating", augmented_ei=false, seed=0
     ))]
     #[allow(clippy::too_many_arguments)]
     fn new(
@@ -195,6 +200,7 @@ impl PyOptimizer {
         pending_fantasy: &str,
         output_warping: &str,
         prior_mean: &str,
+        augmented_ei: bool,
         seed: u64,
     ) -> PyResult<Self> {
         let space = convert::space(bounds, names)?;
@@ -216,6 +222,7 @@ impl PyOptimizer {
             pending_fantasy,
             output_warping,
             prior_mean,
+            augmented_ei,
             seed,
         )?;
         Ok(Self::new_from(Optimizer::new(config).map_err(errors::core)?))
