@@ -4,8 +4,8 @@ flips on the functions where some seeds find the best basin and others do not).
 
     tools/peers/.venv/bin/python tools/peers/ab.py --kwargs '{"augmented_ei": true}' --seeds 30
 
-Both start from the harness's shared initial design and see the same noise draws; regret is
-measured as in run.py, at `Optimizer.best`. Prints, per function and budget (30, 60, 100), the
+Both run as run.py runs ibo (`run_ibo`): the harness's shared initial design, the same noise
+draws, regret at `Optimizer.best`. Prints, per function and budget (30, 60, 100), the
 ratio of the variant's median regret to the default's, and the geometric mean of the ratios over
 the noiseless and over the noisy cells (a ratio below 1: the variant is better).
 """
@@ -20,29 +20,17 @@ import sys
 import time
 from multiprocessing import Pool
 
-import numpy as np
-
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 import suite  # noqa: E402
 
 
 def regrets(job):
     key, seed, kwargs = job
-    import ibo
     import run
     f = suite.by_key(key)
-    objective = suite.Objective(f, seed)
-    opt = ibo.Optimizer(f.bounds(), direction="minimize", seed=seed,
-                        initial_points=suite.INITIAL_POINTS, **kwargs)
-    out = []
-    for x in run.design(f, seed):
-        opt.tell(x, objective(x))
-        out.append(f.value(np.asarray(opt.best[0])) - f.minimum)
-    while len(opt) < max(suite.BUDGETS):
-        x = opt.ask()
-        opt.tell(x, objective(x))
-        out.append(f.value(np.asarray(opt.best[0])) - f.minimum)
-    return out
+    rec = run.Recorder(f)
+    run.run_ibo(f, seed, max(suite.BUDGETS), run.design(f, seed), suite.Objective(f, seed), rec, **kwargs)
+    return [v - f.minimum for v in rec.values]
 
 
 def main():

@@ -102,9 +102,11 @@ class Recorder:
         self.values.append(float(self.f.value(np.asarray(recommended, dtype=float))))
 
 
-def run_ibo(f, seed, budget, points, objective, rec):
+def run_ibo(f, seed, budget, points, objective, rec, **options):
+    """ibo at its defaults; `options` are further Optimizer keyword arguments (ab.py)."""
     import ibo
-    opt = ibo.Optimizer(f.bounds(), direction="minimize", seed=seed, initial_points=suite.INITIAL_POINTS)
+    opt = ibo.Optimizer(f.bounds(), direction="minimize", seed=seed, initial_points=suite.INITIAL_POINTS,
+                        **options)
     for x in points:
         y = objective(x)
         opt.tell(x, y)

@@ -229,6 +229,19 @@ fn acquisition(args: &OptimizeArgs) -> Result<Acquisition> {
     Ok(acquisition)
 }
 
+/// A setting's error in the CLI's words: a setting that `ibo optimize` has a flag for is named
+/// by its flag.
+fn with_flag(error: ibo_core::Error) -> anyhow::Error {
+    if let ibo_core::Error::InvalidConfig { name, reason } = &error {
+        let long = name.replace('_', "-");
+        let command = <OptimizeArgs as Args>::augment_args(clap::Command::new("optimize"));
+        if command.get_arguments().any(|a| a.get_long() == Some(long.as_str())) {
+            return anyhow::anyhow!("--{long}: {reason}");
+        }
+    }
+    error.into()
+}
+
 /// Parses "v1,v2,..." into numbers.
 fn parse_point(text: &str) -> Result<Vec<f64>> {
     text.split(',')
@@ -362,21 +375,13 @@ fn setup(args: &OptimizeArgs) -> Result<Setup> {
     config.fit.prior_mean = args.prior_mean.into();
     config.augmented_ei = args.augmented_ei;
     config.acquisition = acquisition(args)?;
-    if args.augmented_ei
-        && !matches!(config.acquisition, Acquisition::Ei { .. } | Acquisition::LogEi { .. })
-    {
-        bail!(
-            "--augmented-ei weights EI and log-EI only: choose --acquisition ei or log-ei, or \
-             drop --augmented-ei"
-        );
-    }
     config.initial_points = args.init;
     config.candidates = args.candidates;
     config.polish_starts = args.polish_starts;
     config.local_candidates = args.local_candidates;
     config.polish_iterations = args.polish_iterations;
     config.seed = args.seed;
-    config.validate()?;
+    config.validate().map_err(with_flag)?;
     let session = if mode.is_interactive() {
         SessionConfig { proposal, ..SessionConfig::new(config, mode, metric) }
     } else {

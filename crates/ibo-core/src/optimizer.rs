@@ -851,8 +851,9 @@ impl Optimizer {
         // noiseless observations that is the best observed (standardized) value; with noise it
         // is not one lucky draw.
         let best = model.gp.training_means().into_iter().fold(f64::NEG_INFINITY, f64::max);
+        // EI is polished (and scored) as log-EI.
         let noise_sd = match acquisition {
-            Acquisition::Ei { .. } | Acquisition::LogEi { .. } if self.config.augmented_ei => {
+            Acquisition::LogEi { .. } if self.config.augmented_ei => {
                 let floor = self.config.fit.noise_variance_bounds.0;
                 (model.gp.hyperparameters().noise_variance - floor).max(0.0).sqrt()
             }
@@ -888,7 +889,6 @@ impl Optimizer {
             .zip(&vars)
             .map(|(m, v)| {
                 let std = v.sqrt();
-                // Polished acquisitions are logarithms (EI is polished as log-EI).
                 let s = acquisition.value(*m, std, best) + augmented_ei_factor(noise_sd, std).0;
                 if s.is_nan() {
                     f64::NEG_INFINITY
