@@ -308,6 +308,28 @@ fn setup(args: &OptimizeArgs) -> Result<Setup> {
             );
         }
     }
+    if mode.is_interactive() {
+        let given = args.dm.given();
+        let (ignored, by): (Vec<&str>, &str) = match args.dm.dm {
+            DmArg::Ros2 => (
+                given.into_iter().filter(|f| !matches!(*f, "--dm" | "--dm-timeout")).collect(),
+                "the simulated decision maker, and --dm ros2 asks a person over ROS2",
+            ),
+            DmArg::Simulated => (
+                given.into_iter().filter(|f| *f == "--dm-timeout").collect(),
+                "--dm ros2 (how long it waits for a person's answer), and the simulated \
+                 decision maker answers at once",
+            ),
+        };
+        if !ignored.is_empty() {
+            bail!(
+                "{} {} to {by}: drop {}",
+                ignored.join(", "),
+                if ignored.len() == 1 { "belongs" } else { "belong" },
+                if ignored.len() == 1 { "it" } else { "them" }
+            );
+        }
+    }
     let (problem, space, x_ref) = match (&args.function, &args.objective_cmd, args.env) {
         (Some(name), _, _) => {
             let f = by_name(name, args.dim)?;

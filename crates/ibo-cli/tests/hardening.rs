@@ -146,3 +146,55 @@ fn serve_offers_the_interactive_modes_only() {
         stderr(&out)
     );
 }
+
+/// The results database of `ibo experiment` given where a session file goes (`ibo session`,
+/// `ibo serve --session`) is refused with the command that reads it, and stays as it was.
+#[test]
+fn an_experiment_database_is_not_taken_for_a_session() {
+    let dir = temp_dir("results");
+    let store = ibo_experiments::Store::open(&dir).unwrap();
+    store.set_meta("note", "made by the test").unwrap();
+    drop(store);
+    let file = dir.join(ibo_experiments::store::DATABASE);
+    let before = std::fs::read(&file).unwrap();
+    let path = file.to_str().unwrap();
+    for args in [vec!["session", path], vec!["serve", "--session", path, "--port", "0"]] {
+        let out = ibo(&args);
+        let text = stderr(&out);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {text}");
+        assert!(text.contains("is the results database of `ibo experiment`"), "{args:?}: {text}");
+        assert!(text.contains(&format!("ibo report {}", dir.display())), "{args:?}: {text}");
+        assert!(text.contains("left untouched"), "{args:?}: {text}");
+        assert_eq!(std::fs::read(&file).unwrap(), before, "{args:?} changed the file");
+    }
+    let store = ibo_experiments::Store::open_existing(&dir).unwrap();
+    assert_eq!(store.meta("note").unwrap().as_deref(), Some("made by the test"));
+}
+
+/// A decision-maker flag that the chosen decision maker would ignore is refused by name before
+/// anything runs: the simulated DM's habits with `--dm ros2`, the ROS2 timeout without it.
+#[test]
+fn decision_maker_flags_of_the_other_kind_are_refused() {
+    let base = ["optimize", "--function", "branin", "--budget", "12", "--mode", "preference"];
+    let cases: [(&[&str], &str); 3] = [
+        (
+            &["--dm", "ros2", "--dm-step", "0.3"],
+            "--dm-step belongs to the simulated decision maker",
+        ),
+        (
+            &["--dm", "ros2", "--dm-seed", "4", "--dm-ref", "1,2"],
+            "--dm-seed, --dm-ref belong to the simulated decision maker",
+        ),
+        (&["--dm-timeout", "10"], "--dm-timeout belongs to --dm ros2"),
+    ];
+    for (extra, message) in cases {
+        let args: Vec<&str> = base.iter().chain(extra).copied().collect();
+        let out = ibo(&args);
+        let text = stderr(&out);
+        assert_eq!(out.status.code(), Some(1), "{extra:?}: {text}");
+        assert!(text.contains(message), "{extra:?}: {text}");
+        assert!(String::from_utf8_lossy(&out.stdout).is_empty(), "{extra:?} ran");
+    }
+    let fine = ibo(&[&base[..], &["--dm-step", "0.3", "--dm-seed", "4"]].concat());
+    assert!(fine.status.success(), "{}", stderr(&fine));
+}

@@ -92,6 +92,17 @@ pub enum Error {
         /// What is wrong with it.
         reason: String,
     },
+    /// The file is the results database of `ibo experiment`, not a session file.
+    #[error(
+        "{path} is the results database of `ibo experiment`, not a session file; it was left \
+         untouched. Read it with `ibo report {folder}`, or choose a session file"
+    )]
+    ExperimentResults {
+        /// The file.
+        path: PathBuf,
+        /// The results folder that holds it (`ibo report` takes the folder).
+        folder: String,
+    },
     /// The session file was written by an incompatible build of ibo.
     #[error(
         "{path} was written by an incompatible ibo ({reason}); it was left untouched. Open it \
@@ -181,9 +192,10 @@ impl Error {
             Self::InvalidConfig { setting, .. } | Self::ConfigMismatch { setting, .. } => {
                 Some(*setting)
             }
-            Self::Locked { .. } | Self::Corrupt { .. } | Self::Incompatible { .. } => {
-                Some(Setting::Session)
-            }
+            Self::Locked { .. }
+            | Self::Corrupt { .. }
+            | Self::ExperimentResults { .. }
+            | Self::Incompatible { .. } => Some(Setting::Session),
             Self::Listen { .. } => Some(Setting::Port),
             _ => None,
         }

@@ -33,6 +33,10 @@ use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 /// `PRAGMA application_id` of an ibo session file: "IBO1" in ASCII.
 pub const APPLICATION_ID: i32 = 0x4942_4f31;
+/// `PRAGMA application_id` of the results database of `ibo experiment` ("IBOX",
+/// `ibo_experiments::store::APPLICATION_ID`; this crate does not depend on that one): such a
+/// file given as a session is refused with the command that reads it.
+const EXPERIMENT_RESULTS_ID: i32 = 0x4942_4f58;
 /// Storage format written and read by this build (2: events carry a hash chain, and every
 /// commit is checkpointed into the main file).
 pub const FORMAT: u32 = 2;
@@ -290,6 +294,13 @@ fn inspect(path: &Path, connection: &Connection) -> Result<Inspected> {
     let classify = |source: rusqlite::Error| classify(path, source);
     let application_id: i32 =
         connection.query_row("PRAGMA application_id", [], |row| row.get(0)).map_err(classify)?;
+    if application_id == EXPERIMENT_RESULTS_ID {
+        let folder = match path.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p.display().to_string(),
+            _ => ".".to_string(),
+        };
+        return Err(Error::ExperimentResults { path: path_buf, folder });
+    }
     if application_id != APPLICATION_ID {
         let reason = if std::fs::metadata(path).map(|m| m.len()).unwrap_or(0) == 0 {
             "the file is empty".to_string()
