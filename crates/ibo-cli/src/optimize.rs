@@ -543,6 +543,15 @@ pub fn run(args: OptimizeArgs) -> Result<()> {
         if session.abandoned() > 0 {
             summary["abandoned"] = json!(session.abandoned());
         }
+        // What made the run, so that it can be repeated and its model read: every setting
+        // (as the library's OptimizerConfig), and the kernel, hyperparameters and warping of
+        // the last fit.
+        summary["optimizer"] = serde_json::to_value(optimizer.config())?;
+        summary["model"] = json!({
+            "kernel": optimizer.kernel(),
+            "hyperparameters": optimizer.hyperparameters(),
+            "output_warping_power": optimizer.output_warping_power(),
+        });
         writeln!(out, "{summary}")?;
     } else {
         let names: Vec<String> = optimizer

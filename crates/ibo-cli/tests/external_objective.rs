@@ -41,6 +41,23 @@ fn readme_example_objective_is_optimized() {
     assert!(best > -1e-2 && best <= 0.0, "best {best}");
     let x = summary["best_x"].as_array().unwrap();
     assert!((x[0].as_f64().unwrap() - 0.3).abs() < 0.1);
+    // The summary carries every setting of the run, as the library reads them back, and the
+    // last fit's model.
+    let config: ibo_core::OptimizerConfig =
+        serde_json::from_value(summary["optimizer"].clone()).expect("the settings read back");
+    let space = ibo_core::Space::parse_bounds("-1:1,-1:1").unwrap();
+    let mut expected = ibo_core::OptimizerConfig::new(space);
+    expected.direction = ibo_core::Direction::Maximize;
+    expected.initial_points = 6;
+    expected.seed = 1;
+    assert_eq!(config, expected);
+    let model = &summary["model"];
+    assert!(["matern32", "matern52"].contains(&model["kernel"].as_str().unwrap()), "{model}");
+    let lengthscales = model["hyperparameters"]["lengthscales"].as_array().unwrap();
+    assert_eq!(lengthscales.len(), 2, "{model}");
+    assert!(model["hyperparameters"]["noise_variance"].as_f64().unwrap() > 0.0, "{model}");
+    let power = model["output_warping_power"].as_f64().unwrap();
+    assert!((0.0..=2.0).contains(&power), "{model}");
 }
 
 fn fails_with(args: &[&str], needle: &str) {
