@@ -29,7 +29,8 @@ from ._ibo import Task
 
 __all__ = ["IboEnv", "make"]
 
-_SEED_LIMIT = 2**63
+# Episode seeds are u64 (`Episode.seed`, `evaluation_seed`): every one of them is a start.
+_SEED_LIMIT = 2**64
 
 
 class IboEnv(gymnasium.Env):
@@ -62,11 +63,15 @@ class IboEnv(gymnasium.Env):
     def reset(
         self, *, seed: Optional[int] = None, options: Optional[Dict[str, Any]] = None
     ) -> Tuple[np.ndarray, Dict[str, Any]]:
+        if seed is not None and not 0 <= seed < _SEED_LIMIT:
+            raise ValueError(
+                f"seed={seed!r} is not an episode seed: give an integer in [0, 2**64), "
+                "as Episode.seed is, or None for a random start")
         super().reset(seed=seed)
-        if seed is not None and 0 <= seed < _SEED_LIMIT:
+        if seed is not None:
             start = int(seed)
         else:
-            start = int(self.np_random.integers(0, _SEED_LIMIT))
+            start = int(self.np_random.integers(0, _SEED_LIMIT, dtype=np.uint64))
         observation = self._env.reset(start)
         self._needs_reset = False
         return observation, {"start_seed": start}

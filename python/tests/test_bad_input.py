@@ -235,3 +235,24 @@ def test_environment_bad_actions():
         env.step([0.0] * (len(env.action_names) + 1))
     with pytest.raises(TypeError):
         env.step("left")
+
+
+def test_one_point_to_predict_and_a_one_element_value_say_what_to_pass():
+    """predict takes points of shape (m, d): one point x (the shape ask returns) is refused
+    with how to pass it, where the message said a 1-d array was expected; a value given as a
+    one-element array names itself, where numpy's 'only 0-dimensional arrays' came through."""
+    opt = ibo.Optimizer([(0, 1), (0, 1)])
+    opt.tell([0.1, 0.1], 1.0)
+    for one in (np.array([0.5, 0.6]), [0.5, 0.6]):
+        with pytest.raises(TypeError, match=r"this is one point: pass \[x\]"):
+            opt.predict(one)
+    mean, sd = opt.predict([[0.5, 0.6]])
+    assert mean.shape == sd.shape == (1,)
+    with pytest.raises(TypeError, match=r"y must be a number, got array\(\[1.5\]\)"):
+        opt.tell([0.2, 0.2], np.array([1.5]))
+    opt.tell([0.2, 0.2], np.float32(1.5))
+    session = ibo.InteractiveSession([(0, 1), (0, 1)], mode="baseline", seed=0)
+    session.next_step()
+    with pytest.raises(TypeError, match="y must be a number"):
+        session.tell(np.array([1.0]))
+    assert len(opt) == 2 and session.episode == 0

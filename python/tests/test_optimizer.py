@@ -376,3 +376,37 @@ def test_augmented_ei_reaches_the_core():
     assert not np.array_equal(asks[False], asks[True])
     with pytest.raises(ValueError, match="augmented_ei.*EI and log-EI only"):
         ibo.Optimizer(bounds, acquisition="ucb", augmented_ei=True)
+
+
+def test_a_float32_cast_of_a_point_on_a_bound_is_told():
+    """The optimizer often asks on a bound, and a float32 cast moves such a coordinate just
+    outside it (0.3 becomes 0.30000001192...): that is the asked point, recorded on the bound
+    and no longer pending, as the session takes it. A point farther out is still refused."""
+    opt = ibo.Optimizer([(0.1, 0.3)] * 2, seed=0, initial_points=2)
+    on_bound = 0
+    for _ in range(25):
+        x = opt.ask()
+        on_bound += int(np.any((x == 0.1) | (x == 0.3)))
+        cast = x.astype(np.float32)
+        opt.tell(cast, float(x.sum()))
+        told = opt.X[-1]
+        assert np.all((told >= 0.1) & (told <= 0.3)), told
+        assert np.allclose(told, x, rtol=0, atol=1e-7)
+    assert on_bound > 0, "no ask on a bound: the test shows nothing"
+    assert opt.pending.shape[0] == 0
+    with pytest.raises(ValueError, match="outside its bounds"):
+        opt.tell([0.1, 0.3 + 1e-5], 1.0)
+    assert len(opt) == 25
+
+
+def test_abandoning_a_point_of_another_length_says_so():
+    opt = ibo.Optimizer([(0.0, 1.0)] * 3, seed=0)
+    with pytest.raises(ValueError, match="the point has 1 coordinates but the search space has 3") as error:
+        opt.abandon([0.1])
+    assert "invalid setting" not in str(error.value)
+    with pytest.raises(ValueError, match="^the point is not pending"):
+        opt.abandon([0.1, 0.2, 0.3])
+    session = ibo.InteractiveSession([(0.0, 1.0)] * 3, mode="baseline", seed=0)
+    session.next_step()
+    with pytest.raises(ValueError, match="abandoned x"):
+        session.abandon([0.2])

@@ -376,3 +376,23 @@ def test_a_thread_waiting_for_a_running_session_can_be_interrupted():
     assert runner.is_alive()  # interrupted during the run (40 episodes of 0.05 s), not after
     runner.join()
     assert session.episode == 40
+
+
+def test_a_simulated_dm_of_another_dimension_is_refused():
+    """A SimulatedDecisionMaker built for another task skipped every query, so the run was a
+    baseline run that nobody noticed (0 interactions); now the run and a direct query raise
+    ValueError before anything runs or answers."""
+    bounds = [(0.0, 1.0)] * 3
+    for k in (2, 4):
+        dm = ibo.SimulatedDecisionMaker([0.3] * k, [(0.0, 1.0)] * k)
+        session = ibo.InteractiveSession(bounds, mode="mixture", seed=0,
+                                         metric=ibo.Metric.regular(every=5))
+        with pytest.raises(ValueError, match=f"reference point of {k} parameters, but the session has 3"):
+            session.run(lambda x: -float(((x - 0.3) ** 2).sum()), dm, budget=16)
+        assert session.episode == 0
+        with pytest.raises(ValueError, match=f"reference point of {k} parameters"):
+            dm(ibo.Query(0, [0.5] * 3, 1.0, bounds))
+    dm = ibo.SimulatedDecisionMaker([0.3] * 3, bounds)
+    session = ibo.InteractiveSession(bounds, mode="mixture", seed=0, metric=ibo.Metric.regular(every=5))
+    session.run(lambda x: -float(((x - 0.3) ** 2).sum()), dm, budget=16)
+    assert session.interactions > 0

@@ -87,3 +87,18 @@ def test_stepping_past_the_end_raises():
     assert terminated or truncated
     with pytest.raises(ibo.IboError, match="reset"):
         env.step([0.0])
+
+
+def test_every_episode_seed_gives_its_start_state():
+    """Episode seeds are u64, so about half are 2**63 or more: those give the task's start state
+    too (they gave a random one), and a seed no episode can have is refused."""
+    big = 11237355465649141875
+    env = ibo.gym.make("cartpole")
+    observation, info = env.reset(seed=big)
+    assert info["start_seed"] == big
+    assert np.array_equal(observation, ibo.Task("cartpole").environment().reset(big))
+    for bad in (-1, 2**64):
+        with pytest.raises(ValueError, match="not an episode seed"):
+            env.reset(seed=bad)
+    _, info = env.reset()
+    assert 0 <= info["start_seed"] < 2**64

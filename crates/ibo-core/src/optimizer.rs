@@ -693,6 +693,7 @@ impl Optimizer {
     /// Gives up a pending point (its evaluation failed or will never report): later asks no
     /// longer count it. Errors if `x` is not pending; nothing changes then.
     pub fn abandon(&mut self, x: &[f64]) -> Result<()> {
+        self.config.space.check_finite(x)?;
         match self.pending_index(x) {
             Some(i) => {
                 self.pending.remove(i);
@@ -748,9 +749,11 @@ impl Optimizer {
     /// every coordinate of an asked one: a float32 cast or a rounding to 6 decimals is
     /// absorbed), it is no longer pending, and `x` as told is recorded; a point told farther
     /// from the asked one (clipped, rounded coarsely) leaves that one pending:
-    /// [`Optimizer::abandon`] it. On error nothing changes.
+    /// [`Optimizer::abandon`] it. A coordinate outside its bound by at most
+    /// [`PENDING_TOLERANCE`] of its range (a float32 cast of an asked point on the bound) is
+    /// recorded on the bound. On error nothing changes.
     pub fn tell(&mut self, x: &[f64], y: f64) -> Result<()> {
-        self.config.space.check(x)?;
+        let x = &self.config.space.check_near(x, PENDING_TOLERANCE)?;
         if !y.is_finite() {
             return Err(Error::NonFiniteValue(y));
         }

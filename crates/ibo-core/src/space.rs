@@ -133,6 +133,24 @@ impl Space {
         Ok(())
     }
 
+    /// [`Space::check`] with a margin: a coordinate outside its bound by at most `tolerance`
+    /// times its range (a float32 cast of a point on the bound) is moved onto the bound;
+    /// farther out it is the same error as [`Space::check`]'s. Returns the point to use.
+    pub fn check_near(&self, x: &[f64], tolerance: f64) -> Result<Vec<f64>> {
+        self.check_finite(x)?;
+        let mut inside = x.to_vec();
+        for (value, p) in inside.iter_mut().zip(&self.parameters) {
+            let margin = tolerance * p.width();
+            if *value < p.lower && p.lower - *value <= margin {
+                *value = p.lower;
+            } else if *value > p.upper && *value - p.upper <= margin {
+                *value = p.upper;
+            }
+        }
+        self.check(&inside)?;
+        Ok(inside)
+    }
+
     /// Checks dimension and finiteness only.
     pub fn check_finite(&self, x: &[f64]) -> Result<()> {
         if x.len() != self.dim() {
@@ -166,6 +184,22 @@ impl Space {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A float32 cast of a point on a bound (0.3 -> 0.30000001192092896, 6e-8 of the range
+    /// 0.2) is moved onto the bound; 2e-6 of the range out is refused, as are NaN and a wrong
+    /// length; inside points are returned as given.
+    #[test]
+    fn check_near_absorbs_a_cast_at_the_bound_only() {
+        let s = Space::from_bounds(&[(0.1, 0.3), (-5.0, 5.0)]).unwrap();
+        let cast = [0.3f32 as f64, -5.0f32 as f64 - 1e-6];
+        assert!(cast[0] > 0.3 && s.check(&cast).is_err());
+        assert_eq!(s.check_near(&cast, 1e-6).unwrap(), vec![0.3, -5.0]);
+        assert_eq!(s.check_near(&[0.2, 1.5], 1e-6).unwrap(), vec![0.2, 1.5]);
+        let far = [0.3 + 2e-6 * 0.2, 0.0];
+        assert!(matches!(s.check_near(&far, 1e-6), Err(Error::OutOfBounds { index: 0, .. })));
+        assert!(matches!(s.check_near(&[f64::NAN, 0.0], 1e-6), Err(Error::NonFinitePoint { .. })));
+        assert!(matches!(s.check_near(&[0.2], 1e-6), Err(Error::DimensionMismatch { .. })));
+    }
 
     #[test]
     fn rejects_bad_bounds() {

@@ -638,6 +638,14 @@ impl InteractiveOptimizer {
     /// never report, e.g. because its worker died: [`abandon_ticket`](Self::abandon_ticket)
     /// of its ticket (the open point's if `x` is both).
     pub fn abandon(&mut self, x: &[f64]) -> Result<()> {
+        let dim = self.optimizer.space().dim();
+        if x.len() != dim {
+            return Err(Error::LengthMismatch {
+                what: "the abandoned x",
+                expected: dim,
+                got: x.len(),
+            });
+        }
         match self.ticket_of(x) {
             Some(ticket) => self.abandon_ticket(ticket),
             None => Err(out_of_order(

@@ -57,6 +57,19 @@ pub fn point(object: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<f64>> {
     })
 }
 
+/// A number (a float, an int, a numpy scalar or 0-d array); anything else raises `TypeError`
+/// that names it and says what to pass (a one-element array is the common slip).
+pub fn number(object: &Bound<'_, PyAny>, what: &str) -> PyResult<f64> {
+    object.extract::<f64>().map_err(|_| {
+        pyo3::exceptions::PyTypeError::new_err(format!(
+            "{what} must be a number, got {} of type {}; pass a float (for a one-element array \
+             a, float(a[0]))",
+            object.repr().map(|r| r.to_string()).unwrap_or_default(),
+            object.get_type().name().map(|n| n.to_string()).unwrap_or_default()
+        ))
+    })
+}
+
 /// A search space from `bounds`, a sequence of `(lower, upper)` pairs, and optional names
 /// (default `x0, x1, ...`).
 pub fn space(bounds: &Bound<'_, PyAny>, names: Option<Vec<String>>) -> PyResult<Space> {

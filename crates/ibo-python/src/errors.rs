@@ -33,13 +33,14 @@ pub fn message(error: &(dyn std::error::Error + 'static)) -> String {
 /// The library's messages name its Rust API where a Python user knows other names; these are
 /// replaced (the list covers every message that names a Rust item and can reach Python).
 fn python_names(text: String) -> String {
-    const NAMES: [(&str, &str); 6] = [
+    const NAMES: [(&str, &str); 7] = [
         ("next_step() returned Step::Query", "next_step() returned an ibo.Query"),
         ("one value per entry of parameter_bounds()", "one value per parameter (see Task.bounds)"),
         ("see action_spec()", "see Environment.action_names"),
         ("invalid setting 'predict': ", ""),
         ("invalid setting 'lambda'", "invalid setting 'ucb_lambda'"),
         ("invalid setting 'x': ", ""),
+        ("invalid setting 'abandon': ", ""),
     ];
     NAMES.iter().fold(text, |text, (rust, python)| text.replace(rust, python))
 }

@@ -479,7 +479,9 @@ impl PySimulatedDecisionMaker {
     }
 
     /// The answer to `query`: Mixture, Shaping or Preference, the richest the query allows.
+    /// Raises `ValueError` for a query over another number of parameters than `x_ref` has.
     fn query(&mut self, py: Python<'_>, query: &PyQuery) -> PyResult<Py<PyAny>> {
+        self.check_dim(query.inner.space().dim())?;
         from_feedback(py, &self.inner.query(&query.inner))
     }
 
@@ -499,6 +501,22 @@ impl PySimulatedDecisionMaker {
         let function = py.import("ibo._ibo")?.getattr("_simulated_dm_from_json")?;
         let state = serde_json::to_string(&self.inner).expect("a simulated DM serializes");
         Ok((function, (state,)))
+    }
+}
+
+impl PySimulatedDecisionMaker {
+    /// `ValueError` unless the reference point has `dim` coordinates: a decision maker built
+    /// for another task would skip every query and turn the run into a baseline unnoticed.
+    pub(crate) fn check_dim(&self, dim: usize) -> PyResult<()> {
+        let known = self.inner.x_ref().len();
+        if known == dim {
+            return Ok(());
+        }
+        Err(PyValueError::new_err(format!(
+            "this SimulatedDecisionMaker knows a reference point of {known} parameters, but the \
+             session has {dim}: build it with the session's bounds and a reference point of \
+             {dim} values, SimulatedDecisionMaker(x_ref, session)"
+        )))
     }
 }
 

@@ -1,6 +1,6 @@
 //! `ibo.Optimizer`: the ask/tell optimizer of `ibo_core`.
 
-use crate::convert::{self, array1, array2, point};
+use crate::convert::{self, array1, array2, number, point};
 use crate::errors;
 use crate::shared::{Held, Shared, Wait};
 use ibo_core::{Acquisition, Direction, Kernel, Optimizer, OptimizerConfig, Space};
@@ -260,8 +260,9 @@ impl PyOptimizer {
     /// of the range in every coordinate, which absorbs a float32 cast or a rounding to 6
     /// decimals) is no longer pending. A point told farther from the asked one (clipped,
     /// rounded coarsely) leaves that one pending: `abandon` it. On an error nothing changes.
-    fn tell(&self, py: Python<'_>, x: &Bound<'_, PyAny>, y: f64) -> PyResult<()> {
+    fn tell(&self, py: Python<'_>, x: &Bound<'_, PyAny>, y: &Bound<'_, PyAny>) -> PyResult<()> {
         let x = point(x, "x")?;
+        let y = number(y, "y")?;
         self.lock(py)?.tell(&x, y).map_err(errors::core)
     }
 
@@ -402,6 +403,12 @@ impl PyOptimizer {
         points: &Bound<'py, PyAny>,
     ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
         let rows: Vec<Vec<f64>> = match points.extract::<Vec<Bound<'py, PyAny>>>() {
+            Ok(rows) if rows.first().is_some_and(|r| r.extract::<f64>().is_ok()) => {
+                return Err(pyo3::exceptions::PyTypeError::new_err(
+                    "points must be a sequence of points, shape (m, d), and this is one point: \
+                     pass [x] (or x.reshape(1, -1)) to predict at x",
+                ))
+            }
             Ok(rows) => {
                 rows.iter().map(|r| point(r, "each row of points")).collect::<PyResult<_>>()?
             }

@@ -315,7 +315,13 @@ impl PyInteractiveSession {
     /// Records the value `y` of the open point, or of the point `x` if given (the open one or
     /// one in flight). On an error nothing changes.
     #[pyo3(signature = (y, x=None))]
-    fn tell(&self, py: Python<'_>, y: f64, x: Option<&Bound<'_, PyAny>>) -> PyResult<()> {
+    fn tell(
+        &self,
+        py: Python<'_>,
+        y: &Bound<'_, PyAny>,
+        x: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<()> {
+        let y = convert::number(y, "y")?;
         let x = match x {
             Some(x) => Some(convert::point(x, "x")?),
             None => None,
@@ -392,6 +398,7 @@ impl PyInteractiveSession {
                              seed=",
                         )
                     })?;
+                    borrowed.check_dim(held.optimizer().space().dim())?;
                     let inner = borrowed.inner.clone();
                     simulated_origin = Some(borrowed);
                     RunDecisionMaker::Simulated(inner)
