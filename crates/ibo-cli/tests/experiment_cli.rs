@@ -99,3 +99,55 @@ fn an_interrupted_experiment_says_how_to_go_on() {
     assert_eq!(text.matches("resume").count(), 1, "{text}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A second invocation on a folder that a running `ibo experiment` writes is refused before it
+/// reads or writes anything, and the first one ends with every episode of every run stored.
+/// (Before, `--resume` deleted the rows of the runs in progress as unfinished, the first run
+/// then failed on a UNIQUE constraint or finished with runs missing episodes, and the report
+/// did not notice.)
+#[test]
+fn a_second_invocation_on_a_running_folder_is_refused() {
+    let dir = fresh_dir("in-use");
+    let config = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../configs/quick.toml"));
+    let text = std::fs::read_to_string(&config).unwrap();
+    assert!(text.contains("episodes = 60") && text.contains("runs = 6 "), "update this test");
+    let out = dir.join("out");
+    let first = Command::new(env!("CARGO_BIN_EXE_ibo"))
+        .args(["experiment", config.to_str().unwrap(), "--out", out.to_str().unwrap()])
+        .args(["--jobs", "1", "--quiet"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let started = Instant::now();
+    while finished_runs(&out.join("results.sqlite")) == 0 {
+        assert!(started.elapsed() < Duration::from_secs(120), "no run finished in 120 s");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let config = config.to_str().unwrap();
+    for extra in [&["--resume"][..], &[]] {
+        let args = [&["experiment", config, "--out", out.to_str().unwrap()][..], extra].concat();
+        let second = ibo(&args);
+        let text = stderr(&second);
+        assert_eq!(second.status.code(), Some(1), "{extra:?}: {text}");
+        let expected =
+            if extra.is_empty() { "already holds results" } else { "is in use by another running" };
+        assert!(text.contains(expected), "{extra:?}: {text}");
+    }
+    let output = first.wait_with_output().unwrap();
+    assert!(output.status.success(), "{}", stderr(&output));
+    let connection = rusqlite::Connection::open_with_flags(
+        out.join("results.sqlite"),
+        rusqlite::OpenFlags::SQLITE_OPEN_READ_ONLY,
+    )
+    .unwrap();
+    let count = |sql: &str| -> i64 { connection.query_row(sql, [], |row| row.get(0)).unwrap() };
+    let runs = count("SELECT COUNT(*) FROM runs");
+    let conditions = count("SELECT COUNT(DISTINCT condition) FROM runs");
+    assert_eq!(runs, conditions * 6, "every run of every condition finished");
+    assert_eq!(count("SELECT COUNT(*) FROM episodes"), runs * 60, "every episode is stored");
+    // The lock went with the process: a resume now finds nothing left to run.
+    let again = ibo(&["experiment", config, "--out", out.to_str().unwrap(), "--resume", "--quiet"]);
+    assert!(again.status.success(), "{}", stderr(&again));
+    let _ = std::fs::remove_dir_all(&dir);
+}

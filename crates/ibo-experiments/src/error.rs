@@ -55,6 +55,15 @@ pub enum Error {
         /// The results folder.
         dir: PathBuf,
     },
+    /// Another process is writing the results folder.
+    #[error(
+        "{dir} is in use by another running `ibo experiment` or `ibo sweep` (it holds \
+         {dir}/results.lock); wait until it ends, or choose another results folder"
+    )]
+    InUse {
+        /// The results folder.
+        dir: PathBuf,
+    },
     /// There are no results to report on.
     #[error("{dir} holds no experiment results ({reason}); run `ibo experiment CONFIG --out {dir}` first")]
     NoResults {

@@ -129,6 +129,8 @@ enum Message {
 pub fn run(experiment: &Experiment, dir: &Path, options: &RunOptions) -> Result<Outcome> {
     let start = Instant::now();
     let store = Store::open(dir)?;
+    // Before anything is read or written: another invocation may be running on this folder.
+    let _lock = store.lock()?;
     let fingerprint = experiment.fingerprint();
     let existing = store.has_results()?;
     if existing {

@@ -15,6 +15,12 @@
 //!   `episodes` without one belong to an interrupted run; [`Store::discard_unfinished`] deletes
 //!   them before a resumed experiment runs that run again from its start (the numbers are the
 //!   same: runs are deterministic).
+//!
+//! One invocation at a time writes a folder: it holds an exclusive lock on `results.lock`
+//! beside the database ([`Store::lock`]), which the operating system releases when that process
+//! ends, however it ends. A second `ibo experiment --resume` on a running folder would delete
+//! the rows of the runs the first one is writing as "unfinished", and both would write the same
+//! episodes; it is refused instead. Readers (`ibo report`) take no lock.
 
 use crate::condition::Condition;
 use crate::config::{Experiment, RawConfig};
@@ -28,6 +34,16 @@ use std::path::{Path, PathBuf};
 pub const DATABASE: &str = "results.sqlite";
 /// The `meta` key of the conditions a store has run ([`Store::add_conditions_run`]).
 pub const CONDITIONS_RUN: &str = "conditions_run";
+/// The lock file inside a results folder (see the module docs).
+pub const LOCK: &str = "results.lock";
+
+/// The exclusive lock of a results folder: the folder is written by the holder alone until
+/// this is dropped (or the process ends).
+#[derive(Debug)]
+pub struct FolderLock {
+    _file: std::fs::File,
+}
+
 /// `PRAGMA application_id` of a results database: "IBOX" in ASCII (a session file is "IBO1").
 pub const APPLICATION_ID: i32 = 0x4942_4f58;
 
@@ -127,6 +143,24 @@ impl Store {
             });
         }
         Self::open(dir)
+    }
+
+    /// Takes the folder's exclusive write lock, or refuses with [`Error::InUse`] if another
+    /// process holds it. Hold it for as long as this invocation writes.
+    pub fn lock(&self) -> Result<FolderLock> {
+        let dir = self.file.parent().unwrap_or(Path::new("."));
+        let path = dir.join(LOCK);
+        let file = std::fs::OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .write(true)
+            .open(&path)
+            .map_err(io(&path))?;
+        match file.try_lock() {
+            Ok(()) => Ok(FolderLock { _file: file }),
+            Err(std::fs::TryLockError::WouldBlock) => Err(Error::InUse { dir: dir.to_path_buf() }),
+            Err(std::fs::TryLockError::Error(source)) => Err(Error::Io { path, source }),
+        }
     }
 
     /// The database file.

@@ -160,7 +160,7 @@ impl RegularMetric {
 
 impl InteractionMetric for RegularMetric {
     fn should_ask(&mut self, episode: usize, _best_history: &[f64], _rng: &mut Rng) -> bool {
-        episode > 0 && episode % self.every == 0
+        episode > 0 && episode.is_multiple_of(self.every)
     }
 }
 
