@@ -1,7 +1,8 @@
 //! Argument groups that `ibo optimize` and `ibo serve` share: the interaction metric and the
 //! proposal, and the ROS2 environment. Values left unset are the defaults (optimize) or, when
 //! a session file is resumed, the stored ones (serve). Every value given is checked, with its
-//! flag named, whether or not the chosen metric uses it.
+//! flag named, and a value of another metric than the chosen one is refused (it would be
+//! dropped).
 
 use crate::choices::{Choice, MetricArg, RateBaseArg, TaskArg};
 use anyhow::{bail, Context, Result};
@@ -86,7 +87,40 @@ impl MetricArgs {
         if !given {
             return Ok(None);
         }
-        let metric = match self.metric.unwrap_or(MetricArg::Regular).defaults() {
+        let chosen = self.metric.unwrap_or(MetricArg::Regular);
+        let (of_another, owner): (Vec<&str>, &str) = {
+            let flags = [
+                ("--epsilon", self.epsilon.is_some(), MetricArg::Random),
+                ("--every", self.every.is_some(), MetricArg::Regular),
+                ("--window", self.window.is_some(), MetricArg::Improvement),
+                ("--threshold", self.threshold.is_some(), MetricArg::Improvement),
+                ("--relative-to", self.relative_to.is_some(), MetricArg::Improvement),
+            ];
+            let stray: Vec<_> =
+                flags.iter().filter(|(_, given, of)| *given && *of != chosen).collect();
+            let owner = match stray.first().map(|(_, _, of)| of) {
+                Some(MetricArg::Random) => "random",
+                Some(MetricArg::Regular) => "regular",
+                _ => "improvement",
+            };
+            (stray.iter().map(|(flag, _, _)| *flag).collect(), owner)
+        };
+        if !of_another.is_empty() {
+            bail!(
+                "{} {} to --metric {owner}, and the metric is {}{}: use --metric {owner}, or \
+                 drop {}",
+                of_another.join(", "),
+                if of_another.len() == 1 { "belongs" } else { "belong" },
+                match chosen {
+                    MetricArg::Random => "random",
+                    MetricArg::Regular => "regular",
+                    MetricArg::Improvement => "improvement",
+                },
+                if self.metric.is_none() { " (the default)" } else { "" },
+                if of_another.len() == 1 { "it" } else { "them" }
+            );
+        }
+        let metric = match chosen.defaults() {
             MetricConfig::Random { epsilon } => {
                 MetricConfig::Random { epsilon: self.epsilon.unwrap_or(epsilon) }
             }
@@ -151,6 +185,19 @@ pub fn positive_seconds(value: f64, flag: &str) -> Result<Duration> {
 }
 
 impl Ros2EnvArgs {
+    /// The flags given with a value other than their default (`--namespace` is also the
+    /// decision maker's, with `--dm ros2`).
+    pub fn given(&self) -> Vec<&'static str> {
+        let flags = [
+            ("--namespace", self.namespace != "/ibo"),
+            ("--episode-timeout", self.episode_timeout.total_cmp(&60.0).is_ne()),
+            ("--resend-interval", self.resend_interval.total_cmp(&5.0).is_ne()),
+            ("--node-timeout", self.node_timeout.total_cmp(&5.0).is_ne()),
+            ("--ros2-task", self.ros2_task.is_some()),
+        ];
+        flags.into_iter().filter(|(_, given)| *given).map(|(flag, _)| flag).collect()
+    }
+
     /// The search space (from --ros2-task, or `bounds`) and the task's reference point.
     pub fn space(&self, bounds: Option<&str>) -> Result<(Space, Option<Vec<f64>>)> {
         positive_seconds(self.episode_timeout, "--episode-timeout")?;

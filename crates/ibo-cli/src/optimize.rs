@@ -49,7 +49,7 @@ pub struct OptimizeArgs {
     #[arg(long, conflicts_with = "env")]
     pub objective_cmd: Option<String>,
     /// Seconds to wait for each answer of the objective command.
-    #[arg(long, default_value_t = 60.0)]
+    #[arg(long, default_value_t = DEFAULT_OBJECTIVE_TIMEOUT, allow_negative_numbers = true)]
     pub objective_timeout: f64,
     /// Evaluations at once: copies of the objective command, or episodes on several ROS2
     /// environment nodes (`ibo ros2 env --name`). Each request to a command then carries
@@ -137,6 +137,9 @@ pub struct OptimizeArgs {
     #[command(flatten)]
     pub ros2: Ros2EnvArgs,
 }
+
+/// Seconds `--objective-timeout` waits for an answer by default.
+const DEFAULT_OBJECTIVE_TIMEOUT: f64 = 60.0;
 
 /// Seconds `--dm ros2` waits for an answer by default.
 const DEFAULT_DM_TIMEOUT: f64 = 300.0;
@@ -308,6 +311,27 @@ fn setup(args: &OptimizeArgs) -> Result<Setup> {
             );
         }
     }
+    if args.objective_cmd.is_none()
+        && args.objective_timeout.total_cmp(&DEFAULT_OBJECTIVE_TIMEOUT).is_ne()
+    {
+        bail!("--objective-timeout belongs to --objective-cmd (how long to wait for each answer): drop it");
+    }
+    let ros2_dm = mode.is_interactive() && args.dm.dm == DmArg::Ros2;
+    let ros2: Vec<&str> = args
+        .ros2
+        .given()
+        .into_iter()
+        .filter(|f| args.env != Some(EnvArg::Ros2) && !(ros2_dm && *f == "--namespace"))
+        .collect();
+    if !ros2.is_empty() {
+        bail!(
+            "{} {} to --env ros2 (episodes on environment nodes over ROS2){}: drop {}",
+            ros2.join(", "),
+            if ros2.len() == 1 { "belongs" } else { "belong" },
+            if ros2 == ["--namespace"] { " and to --dm ros2" } else { "" },
+            if ros2.len() == 1 { "it" } else { "them" }
+        );
+    }
     if mode.is_interactive() {
         let given = args.dm.given();
         let (ignored, by): (Vec<&str>, &str) = match args.dm.dm {
@@ -364,7 +388,10 @@ fn setup(args: &OptimizeArgs) -> Result<Setup> {
         }
         (None, None, Some(env)) => {
             if args.bounds.is_some() {
-                bail!("--bounds does not go with --env {env:?}: a task's bounds are its own");
+                bail!(
+                    "--bounds does not go with --env {}: a task's bounds are its own",
+                    env.task().expect("not ros2").name()
+                );
             }
             let task = env.task().expect("not ros2").task();
             let (space, x_ref) = (task.space().clone(), task.x_ref().to_vec());

@@ -132,6 +132,15 @@ fn with_flags(error: ibo_web::Error) -> anyhow::Error {
 }
 
 pub fn run(args: ServeArgs) -> Result<()> {
+    let stray: Vec<&str> = args.ros2.given().into_iter().filter(|f| *f != "--ros2-task").collect();
+    if args.env != Some(EnvArg::Ros2) && !stray.is_empty() {
+        anyhow::bail!(
+            "{} {} to --env ros2 (episodes on environment nodes over ROS2): drop {}",
+            stray.join(", "),
+            if stray.len() == 1 { "belongs" } else { "belong" },
+            if stray.len() == 1 { "it" } else { "them" }
+        );
+    }
     let request = args.request()?;
     let env = args.task_name()?.unwrap_or(TaskName::Cartpole);
     let session =

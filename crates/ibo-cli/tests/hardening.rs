@@ -198,3 +198,61 @@ fn decision_maker_flags_of_the_other_kind_are_refused() {
     let fine = ibo(&[&base[..], &["--dm-step", "0.3", "--dm-seed", "4"]].concat());
     assert!(fine.status.success(), "{}", stderr(&fine));
 }
+
+/// A flag of another metric than the chosen one, an objective command's timeout without one,
+/// and the ROS2 environment's flags without `--env ros2` would be dropped: each is refused by
+/// name before anything runs or is stored (serve kept a session file's metric without the
+/// `--epsilon` it was given).
+#[test]
+fn flags_that_would_be_dropped_are_refused() {
+    let dir = temp_dir("dropped");
+    let session = dir.join("n.sqlite");
+    let session = session.to_str().unwrap();
+    let branin = ["optimize", "--function", "branin", "--budget", "3"];
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (
+            [&branin[..], &["--mode", "mixture", "--metric", "regular", "--epsilon", "0.5"]].concat(),
+            "--epsilon belongs to --metric random, and the metric is regular: use --metric random",
+        ),
+        (
+            [&branin[..], &["--mode", "mixture", "--window", "3", "--threshold", "0.5"]].concat(),
+            "--window, --threshold belong to --metric improvement, and the metric is regular (the default)",
+        ),
+        (
+            [&branin[..], &["--mode", "mixture", "--metric", "random", "--every", "4"]].concat(),
+            "--every belongs to --metric regular, and the metric is random",
+        ),
+        (
+            [&branin[..], &["--objective-timeout", "5"]].concat(),
+            "--objective-timeout belongs to --objective-cmd",
+        ),
+        (
+            [&branin[..], &["--episode-timeout", "3", "--namespace", "/x"]].concat(),
+            "--namespace, --episode-timeout belong to --env ros2",
+        ),
+        (
+            [&branin[..], &["--mode", "shaping", "--dm", "ros2", "--node-timeout", "2"]].concat(),
+            "--node-timeout belongs to --env ros2",
+        ),
+        (
+            vec!["serve", "--epsilon", "0.5", "--session", session, "--port", "0"],
+            "--epsilon belongs to --metric random",
+        ),
+        (
+            vec!["serve", "--resend-interval", "2", "--session", session, "--port", "0"],
+            "--resend-interval belongs to --env ros2",
+        ),
+    ];
+    for (args, message) in cases {
+        let out = ibo(&args);
+        let text = stderr(&out);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {text}");
+        assert!(text.contains(message), "{args:?}: {text}");
+        assert!(String::from_utf8_lossy(&out.stdout).is_empty(), "{args:?} ran");
+    }
+    assert!(!std::path::Path::new(session).exists(), "a refused serve made its session file");
+    let fine =
+        ibo(&[&branin[..], &["--mode", "mixture", "--metric", "random", "--epsilon", "0.5"]]
+            .concat());
+    assert!(fine.status.success(), "{}", stderr(&fine));
+}
