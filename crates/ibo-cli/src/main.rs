@@ -54,7 +54,32 @@ enum Command {
     Session(serve::SessionArgs),
 }
 
+/// The exit status of a process ended by SIGPIPE (128 + 13), as shells report it: what a
+/// reader that closes the pipe early (`ibo env ... --json | head`) expects of a Unix tool.
+/// Writes to a closed pipe fail with EPIPE here (Rust ignores SIGPIPE, so that a dead
+/// objective command is an error to recover from, not the end of `ibo`).
+const BROKEN_PIPE_EXIT: i32 = 141;
+
+/// Whether `error` comes from writing to a closed pipe.
+fn broken_pipe(error: &anyhow::Error) -> bool {
+    error.chain().any(|cause| {
+        cause
+            .downcast_ref::<std::io::Error>()
+            .is_some_and(|e| e.kind() == std::io::ErrorKind::BrokenPipe)
+    })
+}
+
 fn main() {
+    // `println!` panics when stdout is a closed pipe; that is the reader's choice, not a bug,
+    // so it ends the process quietly like a returned broken-pipe error below.
+    let default_hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let text = info.payload().downcast_ref::<String>().map_or("", String::as_str);
+        if text.starts_with("failed printing to stdout") && text.contains("Broken pipe") {
+            std::process::exit(BROKEN_PIPE_EXIT);
+        }
+        default_hook(info)
+    }));
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Optimize(args) => optimize::run(*args),
@@ -69,6 +94,9 @@ fn main() {
         Command::Session(args) => serve::run_session(args),
     };
     if let Err(error) = result {
+        if broken_pipe(&error) {
+            std::process::exit(BROKEN_PIPE_EXIT);
+        }
         eprintln!("error: {}", message(&error));
         std::process::exit(1);
     }

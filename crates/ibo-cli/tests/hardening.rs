@@ -256,3 +256,30 @@ fn flags_that_would_be_dropped_are_refused() {
             .concat());
     assert!(fine.status.success(), "{}", stderr(&fine));
 }
+
+/// A reader that closes the pipe early (`ibo ... | head`) ends `ibo` quietly with the status
+/// of a process ended by SIGPIPE, 141, as Unix tools do: `ibo env` panicked ("failed printing
+/// to stdout") and `ibo optimize` printed "error: episode: Broken pipe".
+#[test]
+fn a_closed_output_pipe_ends_quietly() {
+    use std::io::Read;
+    let runs: [&[&str]; 2] = [
+        &["env", "reacher", "--random", "--json"],
+        &["optimize", "--function", "branin", "--budget", "100", "--json"],
+    ];
+    for args in runs {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_ibo"))
+            .args(args)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        let mut first = [0u8; 8];
+        child.stdout.take().unwrap().read_exact(&mut first).unwrap();
+        // The pipe's read end is closed here; the next writes fail.
+        let out = child.wait_with_output().unwrap();
+        let text = stderr(&out);
+        assert_eq!(out.status.code(), Some(141), "{args:?}: {text}");
+        assert!(text.is_empty(), "{args:?}: {text}");
+    }
+}
