@@ -93,7 +93,7 @@ def test_events_start_with_the_state(server):
 
 
 def test_a_token_is_needed_when_the_server_has_one(ibo_bin, tmp_path):
-    s = Server(ibo_bin, tmp_path, "--env", "cartpole", "--episodes", "3", "--init", "3",
+    s = Server(ibo_bin, tmp_path, "--env", "cartpole", "--episodes", "4", "--init", "3",
                "--token", "s3cret-token")
     try:
         assert "?token=s3cret-token" in s.url
@@ -101,8 +101,8 @@ def test_a_token_is_needed_when_the_server_has_one(ibo_bin, tmp_path):
         with pytest.raises(ibo.ClientError) as refused:
             ibo.Client(base).session()
         assert refused.value.status == 401 and "token" in refused.value.message
-        assert ibo.Client(base, token="s3cret-token").session()["episodes"] == 3
-        assert ibo.Client(s.url).session()["episodes"] == 3  # the printed URL carries it
+        assert ibo.Client(base, token="s3cret-token").session()["episodes"] == 4
+        assert ibo.Client(s.url).session()["episodes"] == 4  # the printed URL carries it
     finally:
         s.stop()
 

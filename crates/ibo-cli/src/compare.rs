@@ -80,6 +80,15 @@ pub fn run(args: CompareArgs) -> Result<()> {
     if args.seeds == 0 || args.budget == 0 || args.threads == 0 {
         bail!("--seeds, --budget and --threads must each be at least 1");
     }
+    if args.budget <= args.init {
+        bail!(
+            "--budget {} must exceed --init {}: the first {} evaluations of every run are the \
+             quasi-random design, the same in every condition, so no row could differ",
+            args.budget,
+            args.init,
+            args.init
+        );
+    }
     let space = args.bounds.as_deref().map(Space::parse_bounds).transpose()?;
     let dim = args.dim.unwrap_or_else(|| {
         match ibo_core::functions::by_name(&args.function, Some(DEFAULT_DIM)) {

@@ -146,6 +146,11 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
         bail!("--jobs must be at least 1");
     }
     let sweep = ibo_experiments::sweep::Sweep::from_file(&args.config)?;
+    crate::signals::hint_on_signals(format!(
+        "\nibo sweep stopped: every finished run is stored in {}; rerun the same command to go \
+         on (finished settings and runs are kept)\n",
+        args.out.display()
+    ));
     let results = sweep.run(&args.out, args.jobs, !args.quiet)?;
     let report = sweep.write(&args.out, &results)?;
     println!("{}", report.display());

@@ -332,6 +332,15 @@ fn setup(args: &OptimizeArgs) -> Result<Setup> {
             if ros2.len() == 1 { "it" } else { "them" }
         );
     }
+    if mode.is_interactive() && args.budget as usize <= args.init {
+        bail!(
+            "--budget {} must exceed --init {}: --mode {} asks the decision maker only after \
+             the quasi-random design, so this run would never ask",
+            args.budget,
+            args.init,
+            mode.name()
+        );
+    }
     if mode.is_interactive() {
         let given = args.dm.given();
         let (ignored, by): (Vec<&str>, &str) = match args.dm.dm {

@@ -283,3 +283,45 @@ fn a_closed_output_pipe_ends_quietly() {
         assert!(text.is_empty(), "{args:?}: {text}");
     }
 }
+
+/// A budget that ends within the quasi-random design is refused where nothing could differ or
+/// nobody would be asked: compare (its rows were all equal), serve (a session that never asks)
+/// and the interactive modes of optimize; a baseline run of the design alone stays allowed.
+#[test]
+fn a_budget_within_the_initial_design_is_refused_where_it_shows_nothing() {
+    let dir = temp_dir("budget");
+    let session = dir.join("s.sqlite");
+    let cases: [(&[&str], &str); 3] = [
+        (
+            &["compare", "--function", "branin", "--budget", "5", "--seeds", "2"],
+            "--budget 5 must exceed --init 10",
+        ),
+        (
+            &["serve", "--episodes", "5", "--session", session.to_str().unwrap(), "--port", "0"],
+            "5 episodes must exceed the 10 initial ones",
+        ),
+        (
+            &[
+                "optimize",
+                "--function",
+                "branin",
+                "--mode",
+                "shaping",
+                "--init",
+                "20",
+                "--budget",
+                "5",
+            ],
+            "--budget 5 must exceed --init 20: --mode shaping asks the decision maker only after",
+        ),
+    ];
+    for (args, message) in cases {
+        let out = ibo(args);
+        let text = stderr(&out);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {text}");
+        assert!(text.contains(message), "{args:?}: {text}");
+    }
+    assert!(!session.exists(), "a refused serve made its session file");
+    let design = ibo(&["optimize", "--function", "branin", "--init", "20", "--budget", "5"]);
+    assert!(design.status.success(), "{}", stderr(&design));
+}

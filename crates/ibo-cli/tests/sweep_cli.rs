@@ -65,3 +65,41 @@ fn a_tiny_sweep_writes_its_figure_and_report() {
     assert!(!bad_out.exists(), "a refused file writes nothing");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Ctrl-C in a sweep says where its runs are and how to go on, as `ibo experiment` does (it
+/// stopped with exit 130 and nothing on stderr).
+#[test]
+fn an_interrupted_sweep_says_how_to_go_on() {
+    use std::process::Stdio;
+    use std::time::{Duration, Instant};
+    let dir = std::env::temp_dir().join(format!("ibo-sweep-cli-int-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("sweep.toml");
+    // Long enough to be running when interrupted.
+    let text =
+        tiny_sweep().replace("episodes = 12", "episodes = 150").replace("runs = 2", "runs = 25");
+    std::fs::write(&file, text).unwrap();
+    let out = dir.join("out");
+    let child = Command::new(env!("CARGO_BIN_EXE_ibo"))
+        .args(["sweep", file.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let started = Instant::now();
+    while !out.join("runs").exists() {
+        assert!(started.elapsed() < Duration::from_secs(60), "the sweep did not start in 60 s");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    let status = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    assert!(status.success());
+    let output = child.wait_with_output().unwrap();
+    let text = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(130), "{text}");
+    let hint = format!("ibo sweep stopped: every finished run is stored in {}", out.display());
+    assert!(text.contains(&hint), "{text}");
+    assert!(text.contains("rerun the same command to go on"), "{text}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -97,6 +97,17 @@ impl SpecRequest {
         let mut optimizer = OptimizerConfig::new(task.space().clone());
         optimizer.direction = Direction::Maximize;
         optimizer.initial_points = self.initial_points.unwrap_or(10);
+        if episodes <= optimizer.initial_points {
+            return Err(invalid(
+                Setting::Episodes,
+                format!(
+                    "{episodes} episodes must exceed the {} initial ones: the decision maker is \
+                     asked only after the quasi-random design, so this session would never ask \
+                     you anything",
+                    optimizer.initial_points
+                ),
+            ));
+        }
         if let Some(candidates) = self.candidates {
             optimizer.candidates = candidates;
         }
@@ -220,6 +231,12 @@ mod tests {
             (SpecRequest { env: Some("pong".into()), ..Default::default() }, Setting::Env),
             (SpecRequest { mode: Some(Mode::Baseline), ..Default::default() }, Setting::Mode),
             (SpecRequest { episodes: Some(0), ..Default::default() }, Setting::Episodes),
+            // No episode after the design: the DM would never be asked.
+            (SpecRequest { episodes: Some(10), ..Default::default() }, Setting::Episodes),
+            (
+                SpecRequest { episodes: Some(11), initial_points: Some(11), ..Default::default() },
+                Setting::Episodes,
+            ),
             (SpecRequest { candidates: Some(0), ..Default::default() }, Setting::Candidates),
             (SpecRequest { sigma_pref: Some(-1.0), ..Default::default() }, Setting::SigmaPref),
             (
