@@ -167,7 +167,7 @@ pub struct Ros2EnvArgs {
     /// node (`ibo ros2 env --name`) counts as gone and its episode goes to another node.
     #[arg(long, default_value_t = 5.0)]
     pub node_timeout: f64,
-    /// With --env ros2: the remote environment's task (cartpole | reacher | panda), which
+    /// With --env ros2: the remote environment's task (one of `ibo env`'s), which
     /// gives the bounds, the parameter names, the simulated DM's reference and what the page
     /// draws. Otherwise give --bounds (ibo optimize only).
     #[arg(long, value_parser = Choice::<TaskArg>::new("task"))]
@@ -212,7 +212,7 @@ impl Ros2EnvArgs {
             (None, Some(text)) => Ok((Space::parse_bounds(text)?, None)),
             (None, None) => bail!(
                 "--env ros2 needs the remote environment's bounds: --ros2-task NAME \
-                 (cartpole, reacher, panda) or --bounds \"lo:hi,lo:hi,...\""
+                 (cartpole, reacher, panda, cartpole-halton, reacher-near, panda-cartesian) or --bounds \"lo:hi,lo:hi,...\""
             ),
         }
     }

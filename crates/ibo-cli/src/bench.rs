@@ -155,10 +155,10 @@ pub fn run(args: BenchArgs) -> Result<()> {
     if !args.skip_regret {
         println!();
         println!(
-            "Simple regret after {} evaluations ({BENCH_INITIAL_POINTS} initial + {} BO), {} seeds:",
+            "Simple regret after {} evaluations ({BENCH_INITIAL_POINTS} initial + {} BO), {}:",
             args.budget,
             args.budget - BENCH_INITIAL_POINTS,
-            args.seeds
+            crate::count(args.seeds as usize, "seed", "seeds")
         );
         println!(
             "{:<28} {:>12} {:>12} {:>12} {:>10}",

@@ -46,7 +46,14 @@ impl<E: ValueEnum + Clone + Send + Sync + 'static> TypedValueParser for Choice<E
     ) -> Result<E, clap::Error> {
         let text = value.to_string_lossy();
         E::from_str(&text, true).map_err(|_| {
-            let flag = arg.and_then(|a| a.get_long()).map(|l| format!("--{l}")).unwrap_or_default();
+            // A flag by its name, a positional argument by its value name (`ibo env <NAME>`).
+            let flag = arg
+                .map(|a| match (a.get_long(), a.get_value_names().and_then(|v| v.first())) {
+                    (Some(long), _) => format!("--{long}"),
+                    (None, Some(value)) => format!("<{value}>"),
+                    (None, None) => format!("<{}>", a.get_id().as_str().to_uppercase()),
+                })
+                .unwrap_or_default();
             let message = format!(
                 "invalid value for {flag}: unknown {} '{text}'; choose one of: {}\n",
                 self.kind,

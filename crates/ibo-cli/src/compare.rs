@@ -158,13 +158,13 @@ pub fn run(args: CompareArgs) -> Result<()> {
     }
     let Problem::Function { space, .. } = &problem else { unreachable!("a function") };
     println!(
-        "ibo compare: {} on {}, {} evaluations ({} initial), {} runs (seed {}), simulated DM \
+        "ibo compare: {} on {}, {} evaluations ({} initial), {} (seed {}), simulated DM \
          defaults (dims {DEFAULT_DIMS}, step {DEFAULT_STEP}, noise {DEFAULT_NOISE_SD})",
         problem.label(),
         describe_space(space),
         args.budget,
         args.init,
-        args.seeds,
+        crate::count(args.seeds, "run", "runs"),
         args.seed
     );
     let df = args.seeds.saturating_sub(1);

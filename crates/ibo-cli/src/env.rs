@@ -10,7 +10,7 @@ use std::path::PathBuf;
 
 #[derive(Args, Debug)]
 pub struct EnvArgs {
-    /// cartpole | reacher | panda.
+    /// cartpole | reacher | panda | cartpole-halton | reacher-near | panda-cartesian.
     #[arg(value_parser = crate::choices::Choice::<crate::choices::TaskArg>::new("task"))]
     pub name: crate::choices::TaskArg,
     /// Policy parameters: a JSON file holding an array of numbers (or {"x": [..]}).

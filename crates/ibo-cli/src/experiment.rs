@@ -111,7 +111,11 @@ pub fn run(args: ExperimentArgs) -> Result<()> {
             outcome.runs_skipped, outcome.rows_discarded
         );
     }
-    eprintln!("{} runs finished in {:.1} s", outcome.runs_finished, outcome.wall_seconds);
+    eprintln!(
+        "{} finished in {:.1} s",
+        crate::count(outcome.runs_finished, "run", "runs"),
+        outcome.wall_seconds
+    );
     if !outcome.complete {
         bail!("the experiment stopped before every run finished; rerun with --resume");
     }

@@ -102,6 +102,11 @@ fn main() {
     }
 }
 
+/// `n` and the noun, singular for 1: "1 run", "3 runs".
+pub(crate) fn count(n: usize, one: &str, many: &str) -> String {
+    format!("{n} {}", if n == 1 { one } else { many })
+}
+
 /// The error and its causes, joined by ": ", leaving out a cause that the text before it
 /// already says (an error that shows its source would print the OS error twice).
 fn message(error: &anyhow::Error) -> String {

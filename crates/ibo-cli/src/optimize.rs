@@ -58,8 +58,8 @@ pub struct OptimizeArgs {
     /// more, then abandoned.
     #[arg(long, default_value_t = 1)]
     pub workers: usize,
-    /// Environment: a shipped task on the local simulator (cartpole, reacher, panda; its
-    /// return is maximized), or `ros2`: each episode on an environment node over ROS2 topics
+    /// Environment: a shipped task on the local simulator (cartpole, reacher, panda,
+    /// cartpole-halton, reacher-near, panda-cartesian; its return is maximized), or `ros2`: each episode on an environment node over ROS2 topics
     /// (`ibo ros2 env`, or a robot; needs --ros2-task or --bounds).
     #[arg(long, value_parser = Choice::<EnvArg>::new("environment"))]
     pub env: Option<EnvArg>,
@@ -371,8 +371,8 @@ fn setup(args: &OptimizeArgs) -> Result<Setup> {
                     let s = Space::parse_bounds(b)?;
                     if s.dim() != f.dim() {
                         bail!(
-                            "--bounds gives {} ranges but {} has {} dimensions (use --dim to change it)",
-                            s.dim(),
+                            "--bounds gives {} but {} has {} dimensions (use --dim to change it)",
+                            crate::count(s.dim(), "range", "ranges"),
                             f.name(),
                             f.dim()
                         );

@@ -28,7 +28,8 @@ enum Ros2Command {
 
 #[derive(Args, Debug)]
 struct EnvNodeArgs {
-    /// Task to run: cartpole | reacher | panda.
+    /// Task to run: cartpole | reacher | panda | cartpole-halton | reacher-near |
+    /// panda-cartesian.
     #[arg(long, value_parser = Choice::<TaskArg>::new("task"))]
     env: TaskArg,
     /// ROS2 namespace of the topics.

@@ -12,9 +12,9 @@ use std::path::PathBuf;
 
 #[derive(Args, Debug)]
 pub struct ServeArgs {
-    /// cartpole | reacher | panda (default cartpole), or `ros2`: episodes run on an
-    /// environment node over ROS2 topics (`ibo ros2 env`, or a robot; needs --ros2-task and a
-    /// build with `--features ros2`).
+    /// A shipped task (cartpole, the default, reacher, panda, cartpole-halton, reacher-near,
+    /// panda-cartesian), or `ros2`: episodes run on an environment node over ROS2 topics
+    /// (`ibo ros2 env`, or a robot; needs --ros2-task and a build with `--features ros2`).
     #[arg(long, value_parser = Choice::<EnvArg>::new("environment"))]
     pub env: Option<EnvArg>,
     #[command(flatten)]
@@ -61,7 +61,7 @@ impl ServeArgs {
         match (self.env, self.ros2.ros2_task) {
             (Some(EnvArg::Ros2), Some(task)) => Ok(Some(task.into())),
             (Some(EnvArg::Ros2), None) => anyhow::bail!(
-                "--env ros2 needs --ros2-task cartpole|reacher|panda: the remote environment's \
+                "--env ros2 needs --ros2-task NAME (a task of `ibo env`): the remote environment's \
                  task gives the bounds and what the page draws"
             ),
             (_, Some(_)) => anyhow::bail!("--ros2-task goes with --env ros2"),
