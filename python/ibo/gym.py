@@ -100,7 +100,14 @@ def make(task: str = "cartpole") -> IboEnv:
 
 
 # gymnasium.make("ibo/Reacher-v0") once ibo.gym is imported.
-IDS = {"cartpole": "ibo/CartPole-v0", "reacher": "ibo/Reacher-v0", "panda": "ibo/Panda-v0"}
+IDS = {
+    "cartpole": "ibo/CartPole-v0",
+    "reacher": "ibo/Reacher-v0",
+    "panda": "ibo/Panda-v0",
+    "cartpole-halton": "ibo/CartPoleHalton-v0",
+    "reacher-near": "ibo/ReacherNear-v0",
+    "panda-cartesian": "ibo/PandaCartesian-v0",
+}
 for _task, _id in IDS.items():
     if _id not in gymnasium.registry:
         gymnasium.register(id=_id, entry_point="ibo.gym:IboEnv", kwargs={"task": _task})

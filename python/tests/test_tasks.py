@@ -102,3 +102,13 @@ def test_every_episode_seed_gives_its_start_state():
             env.reset(seed=bad)
     _, info = env.reset()
     assert 0 <= info["start_seed"] < 2**64
+
+
+def test_every_shipped_task_has_a_gymnasium_id():
+    """gymnasium.make works for every task ibo.gym.make knows (the three calibrated ones had no
+    id)."""
+    assert sorted(ibo.gym.IDS) == sorted(NAMES)
+    for name, gym_id in ibo.gym.IDS.items():
+        env = gymnasium.make(gym_id)
+        assert env.unwrapped.task.name == name
+        env.close()
