@@ -397,7 +397,7 @@ fn check_open(app: &App, episode: usize) -> Result<(), Response> {
         Phase::Waiting { query } => Err(error(
             StatusCode::CONFLICT,
             format!(
-                "the query of episode {episode} is not open (already answered, or not asked); \
+                "the query of episode {episode} is not open (answered already, or not asked yet); \
                  the open query is episode {}",
                 query.episode
             ),
@@ -407,8 +407,9 @@ fn check_open(app: &App, episode: usize) -> Result<(), Response> {
         Phase::Starting | Phase::Running { .. } => Err(error(
             StatusCode::CONFLICT,
             format!(
-                "no query is open for episode {episode}: the optimizer is running ({} of {} \
-                 episodes done); wait for the next query",
+                "no query is open for episode {episode} (it was answered already, or is not \
+                 asked yet): the optimizer is running ({} of {} episodes done); wait for the \
+                 next query",
                 status.completed, status.budget
             ),
         )),

@@ -191,8 +191,9 @@ impl Link {
             match self.commands.try_recv() {
                 Ok(Command::Answer { reply, episode, .. }) => {
                     let message = format!(
-                        "no query is open for episode {episode}: the optimizer is running \
-                         episode {running}; reload the state and answer the next query"
+                        "no query is open for episode {episode} (it was answered already, or is \
+                         not asked yet): the optimizer is running episode {running}; reload \
+                         the state and answer the next query"
                     );
                     let _ = reply.send(Err(Rejection::Conflict(message)));
                 }

@@ -113,6 +113,7 @@ fn bad_answers_change_nothing_and_a_query_is_answered_once() {
     );
     let again = post_json(address, "/api/answer", &answer_body(episode, &feedback));
     assert_eq!(again.status, 409, "{}", again.body);
+    assert!(again.body.contains("answered already"), "{}", again.body);
     let history = get(address, "/api/episodes").json();
     let dm = history.as_array().unwrap().iter().filter(|r| r["source"] == "dm").count();
     assert_eq!(dm, 1, "the answer was applied exactly once");
