@@ -113,7 +113,11 @@ pub const DEFAULT_LENGTHSCALE_SPREAD: f64 = 0.5;
 /// treats every observation as noisy with sd 1e-3 of the outputs' spread, which on a
 /// noiseless objective stops the search from resolving the last digits near an optimum (the
 /// best stayed the same from 60 to 100 evaluations on Branin and Hartmann-3). Noisy objectives
-/// fit their noise far above any of these floors.
+/// fit their noise far above any of these floors. There is no prior on the noise: Optuna's
+/// Gamma(1.1, 30) on the standardized noise variance, measured with `tools/peers/ab.py` over
+/// 30 seeds, gave median regrets 1.362 times the default's on the noiseless cells (geometric
+/// mean of 54) and 0.981 on the noisy ones (12): where the data can be interpolated the
+/// likelihood is flat in the noise, and the prior lifts it off the floor.
 pub const DEFAULT_NOISE_VARIANCE_BOUNDS: (f64, f64) = (1e-10, 1.0);
 
 impl Default for FitOptions {
