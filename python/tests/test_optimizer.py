@@ -378,24 +378,26 @@ def test_augmented_ei_reaches_the_core():
         ibo.Optimizer(bounds, acquisition="ucb", augmented_ei=True)
 
 
-def test_a_float32_cast_of_a_point_on_a_bound_is_told():
+@pytest.mark.parametrize("lower,upper", [(0.1, 0.3), (100.1, 100.3)])
+def test_a_float32_cast_of_a_point_on_a_bound_is_told(lower, upper):
     """The optimizer often asks on a bound, and a float32 cast moves such a coordinate just
-    outside it (0.3 becomes 0.30000001192...): that is the asked point, recorded on the bound
-    and no longer pending, as the session takes it. A point farther out is still refused."""
-    opt = ibo.Optimizer([(0.1, 0.3)] * 2, seed=0, initial_points=2)
+    outside it (0.3 becomes 0.30000001192..., 100.3 becomes 100.30000305, which is 1.5e-5 of
+    that range): that is the asked point, recorded on the bound and no longer pending, as the
+    session takes it. A point farther out is still refused."""
+    opt = ibo.Optimizer([(lower, upper)] * 2, seed=0, initial_points=2)
     on_bound = 0
     for _ in range(25):
         x = opt.ask()
-        on_bound += int(np.any((x == 0.1) | (x == 0.3)))
+        on_bound += int(np.any((x == lower) | (x == upper)))
         cast = x.astype(np.float32)
         opt.tell(cast, float(x.sum()))
         told = opt.X[-1]
-        assert np.all((told >= 0.1) & (told <= 0.3)), told
-        assert np.allclose(told, x, rtol=0, atol=1e-7)
+        assert np.all((told >= lower) & (told <= upper)), told
+        assert np.allclose(told, x, rtol=1e-7, atol=0)
+        assert opt.pending.shape[0] == 0
     assert on_bound > 0, "no ask on a bound: the test shows nothing"
-    assert opt.pending.shape[0] == 0
     with pytest.raises(ValueError, match="outside its bounds"):
-        opt.tell([0.1, 0.3 + 1e-5], 1.0)
+        opt.tell([lower, upper + 1e-3 * (upper - lower)], 1.0)
     assert len(opt) == 25
 
 

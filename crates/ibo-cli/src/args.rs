@@ -57,6 +57,14 @@ impl MetricArgs {
 
     /// The metric, `None` when no metric flag is given. Checks every given value.
     pub fn metric(&self) -> Result<Option<MetricConfig>> {
+        self.metric_over(None)
+    }
+
+    /// [`MetricArgs::metric`] over `stored`, a resumed session's metric: without `--metric`
+    /// the stored kind is the chosen one, and the values of its kind that are not given are
+    /// the stored ones (so that `--window 30` resumes an improvement session whose threshold
+    /// was set).
+    pub fn metric_over(&self, stored: Option<&MetricConfig>) -> Result<Option<MetricConfig>> {
         let improvement = MetricConfig::improvement();
         let (default_window, default_threshold) = match improvement {
             MetricConfig::Improvement { window, threshold, .. } => (window, threshold),
@@ -87,7 +95,12 @@ impl MetricArgs {
         if !given {
             return Ok(None);
         }
-        let chosen = self.metric.unwrap_or(MetricArg::Regular);
+        let stored_kind = stored.map(|m| match m {
+            MetricConfig::Random { .. } => MetricArg::Random,
+            MetricConfig::Regular { .. } => MetricArg::Regular,
+            MetricConfig::Improvement { .. } => MetricArg::Improvement,
+        });
+        let chosen = self.metric.or(stored_kind).unwrap_or(MetricArg::Regular);
         let (of_another, owner): (Vec<&str>, &str) = {
             let flags = [
                 ("--epsilon", self.epsilon.is_some(), MetricArg::Random),
@@ -116,11 +129,19 @@ impl MetricArgs {
                     MetricArg::Regular => "regular",
                     MetricArg::Improvement => "improvement",
                 },
-                if self.metric.is_none() { " (the default)" } else { "" },
+                match (self.metric, stored_kind) {
+                    (Some(_), _) => "",
+                    (None, Some(_)) => " (the stored session's)",
+                    (None, None) => " (the default)",
+                },
                 if of_another.len() == 1 { "it" } else { "them" }
             );
         }
-        let metric = match chosen.defaults() {
+        let base = match stored {
+            Some(m) if Some(chosen) == stored_kind => m.clone(),
+            _ => chosen.defaults(),
+        };
+        let metric = match base {
             MetricConfig::Random { epsilon } => {
                 MetricConfig::Random { epsilon: self.epsilon.unwrap_or(epsilon) }
             }

@@ -95,20 +95,26 @@ pub fn run(args: ExperimentArgs) -> Result<()> {
          with --resume to go on\n",
         out.display()
     ));
+    if out.join(ibo_experiments::store::DATABASE).exists() {
+        // Refused before the start line too: another invocation writes this folder (the run
+        // takes the lock again for itself).
+        drop(ibo_experiments::Store::open(&out)?.lock().map_err(with_flags)?);
+    }
     eprintln!(
-        "ibo experiment {}: {} conditions x {} runs x {} episodes into {}",
+        "ibo experiment {}: {} x {} x {} into {}",
         experiment.name(),
-        experiment.conditions.len(),
-        experiment.runs,
-        experiment.episodes,
+        crate::count(experiment.conditions.len(), "condition", "conditions"),
+        crate::count(experiment.runs, "run", "runs"),
+        crate::count(experiment.episodes, "episode", "episodes"),
         out.display()
     );
     let outcome = run_experiment(&experiment, &out, &options).map_err(with_flags)?;
     if outcome.runs_skipped > 0 || outcome.rows_discarded > 0 {
         eprintln!(
-            "resumed: {} runs were already finished; {} episode rows of unfinished runs were \
-             discarded and those runs ran again",
-            outcome.runs_skipped, outcome.rows_discarded
+            "resumed: {} already finished; {} of unfinished runs discarded, and those runs \
+             ran again",
+            crate::count(outcome.runs_skipped, "run was", "runs were"),
+            crate::count(outcome.rows_discarded, "episode row", "episode rows")
         );
     }
     eprintln!(
@@ -150,6 +156,12 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
         bail!("--jobs must be at least 1");
     }
     let sweep = ibo_experiments::sweep::Sweep::from_file(&args.config)?;
+    // The whole sweep, its report included, is one writer of OUT (each setting's run also
+    // locks its own folder).
+    let lock = ibo_experiments::store::lock_folder(&args.out)?;
+    if let Some(warning) = lock.warning() {
+        eprintln!("warning: {warning}");
+    }
     crate::signals::hint_on_signals(format!(
         "\nibo sweep stopped: every finished run is stored in {}; rerun the same command to go \
          on (finished settings and runs are kept)\n",

@@ -295,8 +295,6 @@ fn setup(args: &OptimizeArgs) -> Result<Setup> {
         );
     }
     let mode = Mode::from(args.mode);
-    let metric = args.metric.metric()?.unwrap_or_else(MetricConfig::regular);
-    let proposal = args.metric.proposal()?.unwrap_or_default();
     if !mode.is_interactive() {
         let given = [args.metric.given(), args.dm.given()].concat();
         if !given.is_empty() {
@@ -332,6 +330,8 @@ fn setup(args: &OptimizeArgs) -> Result<Setup> {
             if ros2.len() == 1 { "it" } else { "them" }
         );
     }
+    let metric = args.metric.metric()?.unwrap_or_else(MetricConfig::regular);
+    let proposal = args.metric.proposal()?.unwrap_or_default();
     if mode.is_interactive() && args.budget as usize <= args.init {
         bail!(
             "--budget {} must exceed --init {}: --mode {} asks the decision maker only after \
@@ -340,6 +340,16 @@ fn setup(args: &OptimizeArgs) -> Result<Setup> {
             args.init,
             mode.name()
         );
+    }
+    if let Some(first) = metric.first_query(args.init).filter(|_| mode.is_interactive()) {
+        if first >= args.budget as usize {
+            eprintln!(
+                "note: the regular metric asks first at episode {first}, and the run has {} \
+                 evaluations: the decision maker will not be asked; give --budget above {first} \
+                 or a smaller --every",
+                args.budget
+            );
+        }
     }
     if mode.is_interactive() {
         let given = args.dm.given();
@@ -599,7 +609,12 @@ pub fn run(args: OptimizeArgs) -> Result<()> {
             .collect();
         writeln!(out, "best value {:.6e} at {}", best.y, names.join(", "))?;
         if mode.is_interactive() {
-            writeln!(out, "{} interactions ({} mode)", interactions, mode)?;
+            writeln!(
+                out,
+                "{} ({} mode)",
+                crate::count(interactions, "interaction", "interactions"),
+                mode
+            )?;
         }
     }
     match &mut objective {

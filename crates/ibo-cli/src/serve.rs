@@ -87,17 +87,34 @@ impl ServeArgs {
         Ok((Some(ibo_web::SharedObjective::new(Box::new(objective))), None))
     }
 
-    fn request(&self) -> Result<SpecRequest> {
+    /// The settings given. `stored` is the metric of the session file being resumed, if any:
+    /// the metric's flags are read over it ([`MetricArgs::metric_over`]).
+    fn request(&self, stored: Option<&ibo_interactive::MetricConfig>) -> Result<SpecRequest> {
         Ok(SpecRequest {
             env: self.task_name()?.map(|t| t.name().to_string()),
             mode: self.mode.map(Mode::from),
-            metric: self.metric.metric()?,
+            metric: self.metric.metric_over(stored)?,
             episodes: self.episodes,
             initial_points: self.init,
             candidates: self.candidates,
             seed: self.seed,
             sigma_pref: self.metric.sigma_pref,
         })
+    }
+}
+
+/// Says so on stderr when a new session's regular metric would first ask after its last
+/// episode (the episodes would run, and nobody would be asked).
+fn note_first_query(request: &SpecRequest, env: &TaskName) {
+    let metric = request.metric.clone().unwrap_or_else(ibo_interactive::MetricConfig::regular);
+    let initial = request.initial_points.unwrap_or(10);
+    let episodes = request.episodes.unwrap_or_else(|| ibo_web::default_episodes(env.name()));
+    if let Some(first) = metric.first_query(initial).filter(|&first| first >= episodes) {
+        eprintln!(
+            "note: the regular metric asks first at episode {first}, and the session has \
+             {episodes} episodes: you will not be asked; give --episodes above {first} or a \
+             smaller --every"
+        );
     }
 }
 
@@ -141,10 +158,19 @@ pub fn run(args: ServeArgs) -> Result<()> {
             if stray.len() == 1 { "it" } else { "them" }
         );
     }
-    let request = args.request()?;
     let env = args.task_name()?.unwrap_or(TaskName::Cartpole);
     let session =
         args.session.clone().unwrap_or_else(|| PathBuf::from(format!("ibo-{env}.sqlite")));
+    // A file that cannot be read is reported when the server opens it.
+    let stored = session
+        .exists()
+        .then(|| SqliteStore::inspect(&session).ok())
+        .flatten()
+        .map(|store| store.spec().session.metric.clone());
+    let request = args.request(stored.as_ref())?;
+    if stored.is_none() {
+        note_first_query(&request, &env);
+    }
     let mut options = ServeOptions::new(session.clone(), request);
     options.host = args.host.clone();
     options.port = args.port;

@@ -135,7 +135,15 @@ fn a_second_invocation_on_a_running_folder_is_refused() {
         assert!(text.contains(expected), "{extra:?}: {text}");
     }
     let output = first.wait_with_output().unwrap();
-    assert!(output.status.success(), "{}", stderr(&output));
+    let text = stderr(&output);
+    assert!(output.status.success(), "{text}");
+    // The start line: "ibo experiment quick: 13 conditions x 6 runs x 60 episodes into ...".
+    let conditions: i64 = text
+        .split(" conditions x 6 runs")
+        .next()
+        .and_then(|t| t.rsplit(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no start line: {text}"));
     let connection = rusqlite::Connection::open_with_flags(
         out.join("results.sqlite"),
         rusqlite::OpenFlags::SQLITE_OPEN_READ_ONLY,
@@ -143,7 +151,6 @@ fn a_second_invocation_on_a_running_folder_is_refused() {
     .unwrap();
     let count = |sql: &str| -> i64 { connection.query_row(sql, [], |row| row.get(0)).unwrap() };
     let runs = count("SELECT COUNT(*) FROM runs");
-    let conditions = count("SELECT COUNT(DISTINCT condition) FROM runs");
     assert_eq!(runs, conditions * 6, "every run of every condition finished");
     assert_eq!(count("SELECT COUNT(*) FROM episodes"), runs * 60, "every episode is stored");
     // The lock went with the process: a resume now finds nothing left to run.

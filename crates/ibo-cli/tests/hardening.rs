@@ -251,9 +251,19 @@ fn flags_that_would_be_dropped_are_refused() {
         assert!(String::from_utf8_lossy(&out.stdout).is_empty(), "{args:?} ran");
     }
     assert!(!std::path::Path::new(session).exists(), "a refused serve made its session file");
-    let fine =
-        ibo(&[&branin[..], &["--mode", "mixture", "--metric", "random", "--epsilon", "0.5"]]
-            .concat());
+    let fine = ibo(&[
+        "optimize",
+        "--function",
+        "branin",
+        "--budget",
+        "14",
+        "--mode",
+        "mixture",
+        "--metric",
+        "random",
+        "--epsilon",
+        "0.5",
+    ]);
     assert!(fine.status.success(), "{}", stderr(&fine));
 }
 
@@ -262,7 +272,6 @@ fn flags_that_would_be_dropped_are_refused() {
 /// to stdout") and `ibo optimize` printed "error: episode: Broken pipe".
 #[test]
 fn a_closed_output_pipe_ends_quietly() {
-    use std::io::Read;
     let runs: [&[&str]; 2] = [
         &["env", "reacher", "--random", "--json"],
         &["optimize", "--function", "branin", "--budget", "100", "--json"],
@@ -274,9 +283,9 @@ fn a_closed_output_pipe_ends_quietly() {
             .stderr(std::process::Stdio::piped())
             .spawn()
             .unwrap();
-        let mut first = [0u8; 8];
-        child.stdout.take().unwrap().read_exact(&mut first).unwrap();
-        // The pipe's read end is closed here; the next writes fail.
+        // The read end is closed at once: the first or second write fails, long before the
+        // run could have written all it has to say into the pipe's buffer.
+        drop(child.stdout.take());
         let out = child.wait_with_output().unwrap();
         let text = stderr(&out);
         assert_eq!(out.status.code(), Some(141), "{args:?}: {text}");
@@ -324,4 +333,43 @@ fn a_budget_within_the_initial_design_is_refused_where_it_shows_nothing() {
     assert!(!session.exists(), "a refused serve made its session file");
     let design = ibo(&["optimize", "--function", "branin", "--init", "20", "--budget", "5"]);
     assert!(design.status.success(), "{}", stderr(&design));
+    // The regular metric's first ask known in advance: a run that ends before it says so.
+    let late = ibo(&["optimize", "--function", "branin", "--mode", "mixture", "--budget", "25"]);
+    assert!(late.status.success(), "{}", stderr(&late));
+    assert!(stderr(&late).contains("note: the regular metric asks first at episode 25"));
+    let asked = ibo(&["optimize", "--function", "branin", "--mode", "mixture", "--budget", "26"]);
+    assert!(!stderr(&asked).contains("note:"), "{}", stderr(&asked));
+    assert!(String::from_utf8_lossy(&asked.stdout).contains("1 interaction (mixture mode)"));
+}
+
+/// A resumed session's metric is the base of the metric flags: without `--metric` its kind is
+/// the chosen one and its unset values are the stored ones. `--window 30` resumes an
+/// improvement session stored with threshold 0.2 (it was read as the regular metric, and with
+/// `--metric improvement` as threshold 0.1: a mismatch either way); a flag of another kind
+/// names the stored kind.
+#[test]
+fn a_resumed_sessions_metric_is_the_base_of_its_flags() {
+    let dir = temp_dir("resume-metric");
+    let path = dir.join("s.sqlite");
+    let request = ibo_web::SpecRequest {
+        metric: Some(ibo_interactive::MetricConfig::improvement_with(30, 0.2)),
+        ..Default::default()
+    };
+    let store = ibo_web::SqliteStore::create(&path, &request.build().unwrap()).unwrap();
+    drop(store);
+    let file = path.to_str().unwrap();
+    // The metric passes the resume check; the seed, checked after it, does not (so no server
+    // starts).
+    for metric in [&["--window", "30"][..], &["--metric", "improvement", "--window", "30"]] {
+        let args =
+            [&["serve", "--port", "0", "--session", file, "--seed", "3"][..], metric].concat();
+        let out = ibo(&args);
+        let text = stderr(&out);
+        assert!(text.contains("seed 0, not 3"), "{metric:?}: {text}");
+    }
+    let out = ibo(&["serve", "--port", "0", "--session", file, "--window", "10", "--seed", "3"]);
+    assert!(stderr(&out).contains("[--metric"), "{}", stderr(&out));
+    let out = ibo(&["serve", "--port", "0", "--session", file, "--every", "5"]);
+    let text = stderr(&out);
+    assert!(text.contains("the metric is improvement (the stored session's)"), "{text}");
 }

@@ -118,7 +118,7 @@ fn bad_interactive_settings_are_rejected_before_running() {
 /// before the command is started (`false` would fail if it were run).
 #[test]
 fn objective_command_needs_a_dm_reference() {
-    let base = ["optimize", "--objective-cmd", "false", "--bounds", "0:1,0:1", "--budget", "3"];
+    let base = ["optimize", "--objective-cmd", "false", "--bounds", "0:1,0:1", "--budget", "12"];
     let output = ibo(&[&base[..], &["--mode", "shaping"]].concat());
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(!output.status.success() && stderr.contains("--dm-ref"), "{stderr}");

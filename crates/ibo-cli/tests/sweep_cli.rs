@@ -67,7 +67,8 @@ fn a_tiny_sweep_writes_its_figure_and_report() {
 }
 
 /// Ctrl-C in a sweep says where its runs are and how to go on, as `ibo experiment` does (it
-/// stopped with exit 130 and nothing on stderr).
+/// stopped with exit 130 and nothing on stderr); a second sweep into the running one's folder
+/// is refused.
 #[test]
 fn an_interrupted_sweep_says_how_to_go_on() {
     use std::process::Stdio;
@@ -93,6 +94,12 @@ fn an_interrupted_sweep_says_how_to_go_on() {
         std::thread::sleep(Duration::from_millis(20));
     }
     std::thread::sleep(Duration::from_millis(300));
+    // A second sweep into the same folder meanwhile is refused at once: the whole sweep, its
+    // report included, is one writer.
+    let second = ibo(&["sweep", file.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
+    let second_text = String::from_utf8_lossy(&second.stderr);
+    assert_eq!(second.status.code(), Some(1), "{second_text}");
+    assert!(second_text.contains("is in use by another running"), "{second_text}");
     let status = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
     assert!(status.success());
     let output = child.wait_with_output().unwrap();

@@ -707,19 +707,17 @@ impl Optimizer {
         }
     }
 
-    /// The oldest pending point within [`PENDING_TOLERANCE`] of `x` in the unit cube.
+    /// The oldest pending point that is `x` to within [`PENDING_TOLERANCE`] (see there).
     fn pending_index(&self, x: &[f64]) -> Option<usize> {
         if x.len() != self.config.space.dim() {
             return None;
         }
-        let u = self.config.space.to_unit(x);
+        let parameters = self.config.space.parameters();
         self.pending.iter().position(|p| {
-            self.config
-                .space
-                .to_unit(p)
-                .iter()
-                .zip(&u)
-                .all(|(a, b)| (a - b).abs() <= PENDING_TOLERANCE)
+            p.iter()
+                .zip(x)
+                .zip(parameters)
+                .all(|((a, b), parameter)| parameter.same(*a, *b, PENDING_TOLERANCE))
         })
     }
 
@@ -1021,10 +1019,10 @@ pub const PENDING_SEPARATION: f64 = 0.02;
 const EXPLORE_FALLBACKS: usize = 64;
 
 /// A told point closer than this to a pending one in every unit-cube coordinate (a fraction of
-/// each parameter's range) is that pending point's result. It absorbs a point cast to float32
-/// (an error of at most 6e-8 of its magnitude, so within the tolerance while the magnitude is
-/// at most 16 ranges) or rounded to 6 decimals in a range of at least 0.5; at 1e-9, such a
-/// point stayed pending and every later ask kept away from the best region.
+/// each parameter's range), or than a float32 cast moves it ([`crate::Parameter::margin`]), is
+/// that pending point's result. It absorbs a point cast to float32 (an error of at most 6e-8 of
+/// its magnitude, whatever the range) or rounded to 6 decimals in a range of at least 0.5; at
+/// 1e-9, such a point stayed pending and every later ask kept away from the best region.
 pub const PENDING_TOLERANCE: f64 = 1e-6;
 
 /// Two points closer than this in every unit-cube coordinate are the same observation.

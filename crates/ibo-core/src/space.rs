@@ -27,6 +27,20 @@ impl Parameter {
     pub fn width(&self) -> f64 {
         self.upper - self.lower
     }
+
+    /// How far a told coordinate near `value` may be from the asked one (or outside a bound)
+    /// and still be it: `tolerance` times the range, or what a float32 cast moves `value`
+    /// (`f32::EPSILON`, twice a cast's largest relative error, times `|value|`), whichever is
+    /// larger. The second matters for a range narrow beside its magnitude: float32(100.3) is
+    /// 3e-6 above 100.3, 1.5e-5 of the range (100.1, 100.3).
+    pub fn margin(&self, value: f64, tolerance: f64) -> f64 {
+        (tolerance * self.width()).max(f64::from(f32::EPSILON) * value.abs())
+    }
+
+    /// Whether `a` and `b` are one coordinate within [`Parameter::margin`] (false for NaN).
+    pub fn same(&self, a: f64, b: f64, tolerance: f64) -> bool {
+        (a - b).abs() <= self.margin(a.abs().max(b.abs()), tolerance)
+    }
 }
 
 /// A validated box: at least one parameter, unique names, finite bounds with lower < upper.
@@ -133,17 +147,16 @@ impl Space {
         Ok(())
     }
 
-    /// [`Space::check`] with a margin: a coordinate outside its bound by at most `tolerance`
-    /// times its range (a float32 cast of a point on the bound) is moved onto the bound;
+    /// [`Space::check`] with a margin: a coordinate outside its bound by at most
+    /// [`Parameter::margin`] (a float32 cast of a point on the bound) is moved onto the bound;
     /// farther out it is the same error as [`Space::check`]'s. Returns the point to use.
     pub fn check_near(&self, x: &[f64], tolerance: f64) -> Result<Vec<f64>> {
         self.check_finite(x)?;
         let mut inside = x.to_vec();
         for (value, p) in inside.iter_mut().zip(&self.parameters) {
-            let margin = tolerance * p.width();
-            if *value < p.lower && p.lower - *value <= margin {
+            if *value < p.lower && p.same(*value, p.lower, tolerance) {
                 *value = p.lower;
-            } else if *value > p.upper && *value - p.upper <= margin {
+            } else if *value > p.upper && p.same(*value, p.upper, tolerance) {
                 *value = p.upper;
             }
         }
@@ -186,8 +199,8 @@ mod tests {
     use super::*;
 
     /// A float32 cast of a point on a bound (0.3 -> 0.30000001192092896, 6e-8 of the range
-    /// 0.2) is moved onto the bound; 2e-6 of the range out is refused, as are NaN and a wrong
-    /// length; inside points are returned as given.
+    /// 0.2; 100.3 -> 100.30000305, 1.5e-5 of the range 0.2) is moved onto the bound; farther out
+    /// is refused, as are NaN and a wrong length; inside points are returned as given.
     #[test]
     fn check_near_absorbs_a_cast_at_the_bound_only() {
         let s = Space::from_bounds(&[(0.1, 0.3), (-5.0, 5.0)]).unwrap();
@@ -197,6 +210,13 @@ mod tests {
         assert_eq!(s.check_near(&[0.2, 1.5], 1e-6).unwrap(), vec![0.2, 1.5]);
         let far = [0.3 + 2e-6 * 0.2, 0.0];
         assert!(matches!(s.check_near(&far, 1e-6), Err(Error::OutOfBounds { index: 0, .. })));
+        // A range narrow beside its magnitude: the cast's error is relative to the value.
+        let narrow = Space::from_bounds(&[(100.1, 100.3)]).unwrap();
+        let cast = [100.3f32 as f64];
+        assert!(cast[0] - 100.3 > 1e-6 * 0.2, "the range's tolerance alone would refuse it");
+        assert_eq!(narrow.check_near(&cast, 1e-6).unwrap(), vec![100.3]);
+        assert_eq!(narrow.check_near(&[100.1f32 as f64], 1e-6).unwrap(), vec![100.1]);
+        assert!(narrow.check_near(&[100.3 + 1e-4], 1e-6).is_err());
         assert!(matches!(s.check_near(&[f64::NAN, 0.0], 1e-6), Err(Error::NonFinitePoint { .. })));
         assert!(matches!(s.check_near(&[0.2], 1e-6), Err(Error::DimensionMismatch { .. })));
     }

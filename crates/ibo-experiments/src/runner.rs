@@ -130,7 +130,10 @@ pub fn run(experiment: &Experiment, dir: &Path, options: &RunOptions) -> Result<
     let start = Instant::now();
     let store = Store::open(dir)?;
     // Before anything is read or written: another invocation may be running on this folder.
-    let _lock = store.lock()?;
+    let lock = store.lock()?;
+    if let Some(warning) = lock.warning() {
+        eprintln!("warning: {warning}");
+    }
     let fingerprint = experiment.fingerprint();
     let existing = store.has_results()?;
     if existing {

@@ -17,8 +17,8 @@
 //!   same: runs are deterministic).
 //!
 //! One invocation at a time writes a folder: it holds an exclusive lock on `results.lock`
-//! beside the database ([`Store::lock`]), which the operating system releases when that process
-//! ends, however it ends. A second `ibo experiment --resume` on a running folder would delete
+//! beside the database ([`lock_folder`]), which the operating system releases when that process
+//! ends, however it ends (`ibo sweep` holds its output folder's too). A second `ibo experiment --resume` on a running folder would delete
 //! the rows of the runs the first one is writing as "unfinished", and both would write the same
 //! episodes; it is refused instead. Readers (`ibo report`) take no lock.
 
@@ -41,7 +41,56 @@ pub const LOCK: &str = "results.lock";
 /// this is dropped (or the process ends).
 #[derive(Debug)]
 pub struct FolderLock {
-    _file: std::fs::File,
+    _file: Option<std::fs::File>,
+    warning: Option<String>,
+}
+
+impl FolderLock {
+    /// Why the folder could not be locked, on a file system without locks (some NFS, FUSE and
+    /// SMB mounts): the invocation goes on unlocked, since refusing would stop every experiment
+    /// there, and the front end says so.
+    pub fn warning(&self) -> Option<&str> {
+        self.warning.as_deref()
+    }
+}
+
+/// Takes the exclusive write lock of the results folder `dir` (created if needed), or refuses
+/// with [`Error::InUse`] if another process holds it. Hold it for as long as this invocation
+/// writes. On a file system that has no locks it returns an unlocked [`FolderLock`] with a
+/// [`FolderLock::warning`]. On NFS a lock holds between the processes of one host only unless
+/// the mount has a lock manager.
+pub fn lock_folder(dir: &Path) -> Result<FolderLock> {
+    std::fs::create_dir_all(dir).map_err(io(dir))?;
+    let path = dir.join(LOCK);
+    let file = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&path)
+        .map_err(io(&path))?;
+    match file.try_lock() {
+        Ok(()) => Ok(FolderLock { _file: Some(file), warning: None }),
+        Err(std::fs::TryLockError::WouldBlock) => Err(Error::InUse { dir: dir.to_path_buf() }),
+        Err(std::fs::TryLockError::Error(source)) if no_locks(&source) => Ok(FolderLock {
+            _file: None,
+            warning: Some(format!(
+                "{} cannot be locked on this file system ({source}); make sure that no other \
+                 ibo experiment or ibo sweep writes {} at the same time",
+                path.display(),
+                dir.display()
+            )),
+        }),
+        Err(std::fs::TryLockError::Error(source)) => Err(Error::Io { path, source }),
+    }
+}
+
+/// Whether a lock failed because the file system has none (ENOLCK, EOPNOTSUPP), not because
+/// of this file.
+fn no_locks(error: &std::io::Error) -> bool {
+    const ENOLCK: i32 = 37;
+    const EOPNOTSUPP: i32 = 95;
+    error.kind() == std::io::ErrorKind::Unsupported
+        || (cfg!(target_os = "linux") && matches!(error.raw_os_error(), Some(ENOLCK | EOPNOTSUPP)))
 }
 
 /// `PRAGMA application_id` of a results database: "IBOX" in ASCII (a session file is "IBO1").
@@ -145,22 +194,9 @@ impl Store {
         Self::open(dir)
     }
 
-    /// Takes the folder's exclusive write lock, or refuses with [`Error::InUse`] if another
-    /// process holds it. Hold it for as long as this invocation writes.
+    /// [`lock_folder`] of this store's folder.
     pub fn lock(&self) -> Result<FolderLock> {
-        let dir = self.file.parent().unwrap_or(Path::new("."));
-        let path = dir.join(LOCK);
-        let file = std::fs::OpenOptions::new()
-            .create(true)
-            .truncate(false)
-            .write(true)
-            .open(&path)
-            .map_err(io(&path))?;
-        match file.try_lock() {
-            Ok(()) => Ok(FolderLock { _file: file }),
-            Err(std::fs::TryLockError::WouldBlock) => Err(Error::InUse { dir: dir.to_path_buf() }),
-            Err(std::fs::TryLockError::Error(source)) => Err(Error::Io { path, source }),
-        }
+        lock_folder(self.file.parent().unwrap_or(Path::new(".")))
     }
 
     /// The database file.

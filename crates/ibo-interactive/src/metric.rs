@@ -353,6 +353,17 @@ impl MetricConfig {
         Self::Improvement { window, threshold, relative_to: RateBase::Run }
     }
 
+    /// The first episode (0-based) at which this metric asks after an initial design of
+    /// `initial` episodes, where that is known before the run: the regular metric's first
+    /// multiple of its period at or after the design. `None` for the random and improvement
+    /// metrics, whose asks depend on draws and on the returns.
+    pub fn first_query(&self, initial: usize) -> Option<usize> {
+        match *self {
+            Self::Regular { every } if every > 0 => Some(initial.max(1).div_ceil(every) * every),
+            _ => None,
+        }
+    }
+
     /// Validates and builds the metric (fresh state).
     pub fn build(&self) -> Result<Metric> {
         Ok(match *self {
@@ -427,6 +438,15 @@ mod tests {
         let mut rng = Rng::seed_from_u64(0);
         let asked: Vec<usize> = (0..150).filter(|&e| metric.should_ask(e, &[], &mut rng)).collect();
         assert_eq!(asked, vec![25, 50, 75, 100, 125]);
+        // The first ask after a design of d episodes is the first asking episode >= d.
+        for (every, design) in [(25, 10), (25, 25), (25, 26), (3, 4), (1, 0), (4, 0)] {
+            let config = MetricConfig::Regular { every };
+            let mut metric = config.build().unwrap();
+            let first = (design..1000).find(|&e| metric.should_ask(e, &[], &mut rng));
+            assert_eq!(config.first_query(design), first, "every {every}, design {design}");
+        }
+        assert_eq!(MetricConfig::random().first_query(10), None);
+        assert_eq!(MetricConfig::improvement().first_query(10), None);
     }
 
     /// History 10, 10, 10.5, ...: with W = 2 the relative rate at n = 3 is

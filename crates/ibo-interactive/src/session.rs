@@ -415,13 +415,14 @@ impl TryFrom<SessionState> for InteractiveOptimizer {
     }
 }
 
-/// Whether `a` is `b` within [`POINT_TOLERANCE`] of each parameter's range.
+/// Whether `a` is `b` within [`POINT_TOLERANCE`] of each parameter's range (or a float32
+/// cast's rounding, [`ibo_core::Parameter::margin`]).
 fn close_to(space: &ibo_core::Space, a: &[f64], b: &[f64]) -> bool {
     a.len() == b.len()
         && a.iter()
             .zip(b)
             .zip(space.parameters())
-            .all(|((a, b), p)| (a - b).abs() <= POINT_TOLERANCE * p.width())
+            .all(|((a, b), p)| p.same(*a, *b, POINT_TOLERANCE))
 }
 
 /// An out-of-order call: names what was called and what to call instead.
@@ -795,7 +796,7 @@ impl InteractiveOptimizer {
             });
         }
         for (index, ((a, b), p)) in x.iter().zip(expected).zip(space.parameters()).enumerate() {
-            let close = (a - b).abs() <= POINT_TOLERANCE * p.width(); // false for NaN
+            let close = p.same(*a, *b, POINT_TOLERANCE); // false for NaN
             if !close {
                 return Err(invalid(
                     "x",

@@ -60,7 +60,12 @@ pub fn point(object: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<f64>> {
 /// A number (a float, an int, a numpy scalar or 0-d array); anything else raises `TypeError`
 /// that names it and says what to pass (a one-element array is the common slip).
 pub fn number(object: &Bound<'_, PyAny>, what: &str) -> PyResult<f64> {
-    object.extract::<f64>().map_err(|_| {
+    let numpy = object.py().import("numpy")?;
+    // Older numpy converts a one-element array to a float with only a DeprecationWarning.
+    let array = object.is_instance(&numpy.getattr("ndarray")?)?
+        && object.getattr("ndim")?.extract::<usize>()? > 0;
+    let value = if array { None } else { object.extract::<f64>().ok() };
+    value.ok_or_else(|| {
         pyo3::exceptions::PyTypeError::new_err(format!(
             "{what} must be a number, got {} of type {}; pass a float (for a one-element array \
              a, float(a[0]))",

@@ -38,6 +38,6 @@ pub use error::{Error, Result, Setting};
 pub use objective::{SharedConcurrent, SharedObjective};
 pub use replay::{replay, restore, Restored};
 pub use server::{ServeOptions, Server, DEFAULT_BODY_LIMIT};
-pub use spec::{evaluation_seed, SessionSpec, SpecRequest};
+pub use spec::{default_episodes, evaluation_seed, SessionSpec, SpecRequest};
 pub use sqlite::SqliteStore;
 pub use store::{Event, LoggedEvent, SessionStore, Snapshot, StoreInfo};
