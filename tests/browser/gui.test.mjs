@@ -133,6 +133,10 @@ async function layoutProblems(page) {
       const r = card.getBoundingClientRect();
       if (r.right > width + 1 || r.left < -1) problems.push(`card #${card.id} spans ${r.left.toFixed(0)}..${r.right.toFixed(0)} px`);
     }
+    // The parameter table fits its card: its last column (the preferred marks, all there is to
+    // set in preference mode) is not behind a sideways scroll (it was at 390 px).
+    const wrap = document.querySelector('#edit-card .table-wrap');
+    if (wrap && wrap.scrollWidth > wrap.clientWidth + 1) problems.push(`the parameter table is ${wrap.scrollWidth} px wide in its ${wrap.clientWidth} px box`);
     const controls = [...document.querySelectorAll('button, input, select, a[href], summary')].filter((e) => e.offsetParent !== null && !e.closest('[hidden]'));
     for (const e of controls) {
       e.scrollIntoView({ block: 'center', inline: 'center' });
@@ -571,7 +575,7 @@ test('two tabs: the one that did not answer keeps its draft and says so', async 
     const draft = await b.evaluate(() => window.ibo.xUser.slice());
     await a.click('#skip');
     await b.waitForFunction(() => /answered in another tab/.test(document.getElementById('message').textContent), null, { timeout: 30000 });
-    assert.match(await b.locator('#message').innerText(), /1 values moved.*kept/s);
+    assert.match(await b.locator('#message').innerText(), /1 value moved.*kept/s);
     assert.match(await b.locator('#message').innerText(), new RegExp(`episode ${query.episode + 1}\\b`), 'episodes count from 1');
     // The stale tab never offers Evaluate for the closed query: its controls belong to the
     // next query, if the optimizer has already reached it, or are disabled.
@@ -588,6 +592,86 @@ test('two tabs: the one that did not answer keeps its draft and says so', async 
     await b.click('#evaluate');
     await b.locator('#result').waitFor({ state: 'visible', timeout: 30000 });
     await a.waitForFunction(() => /answered in another tab/.test(document.getElementById('message').textContent), null, { timeout: 30000 });
+    assert.deepEqual(problems, []);
+  } finally {
+    await stop(child);
+  }
+});
+
+test('two tabs: a click meant for a query answered elsewhere does not answer the next one', async () => {
+  // Tab B shows a query with an edit; tab A answers it; the optimizer reaches the next query,
+  // which B loads. A person in B who was about to press Evaluate for the old query must not
+  // send the new one's unedited best: B's buttons wait until the person has looked (a helper
+  // trying the page found such clicks recorded as answers to a query never looked at).
+  const session = join(scratch, 'late-click.sqlite');
+  const { url, child } = await serve(['--env', 'cartpole', '--every', '4', '--init', '4', '--episodes', '16', '--session', session]);
+  try {
+    const a = await context.newPage();
+    const b = await context.newPage();
+    const problems = watch(a).concat(watch(b));
+    await a.goto(url);
+    await b.goto(url);
+    await waitForQuery(a);
+    await waitForQuery(b);
+    const first = await a.evaluate(() => window.ibo.status.query.episode);
+    await dragSlider(b, 4, 0.9);
+    await a.click('#skip');
+    await b.waitForFunction((e) => window.ibo.queryEpisode !== null && window.ibo.queryEpisode > e, first, { timeout: 60000 });
+    const next = await b.evaluate(() => window.ibo.queryEpisode);
+    assert.ok(await b.locator('#evaluate').isDisabled(), 'Evaluate waits for a look at the new query');
+    assert.ok(await b.locator('#skip').isDisabled(), 'so does Skip');
+    assert.ok(await b.locator('#review').isVisible());
+    assert.match(await b.locator('#message').innerText(), new RegExp(`episode ${first + 1} was answered in another tab.*episode ${next + 1}: look at it`, 's'));
+    // A click that lands now (a disabled button) sends nothing.
+    await b.evaluate(() => document.getElementById('evaluate').click());
+    await b.waitForTimeout(300);
+    const sent = await b.evaluate(() => fetch('api/episodes' + location.search).then((r) => r.json()));
+    assert.ok(!sent.some((r) => r.source === 'dm'), 'nothing was answered for the new query');
+    await b.click('#review');
+    assert.ok(await b.locator('#review').isHidden());
+    await b.click('#evaluate');
+    await b.locator('#result').waitFor({ state: 'visible', timeout: 30000 });
+    assert.match(await b.locator('#result').innerText(), new RegExp(`[Ee]pisode ${next + 1} ran your edit`));
+    assert.deepEqual(problems, []);
+  } finally {
+    await stop(child);
+  }
+});
+
+test('two tabs: an answer refused because another tab answered first keeps the edit sent', async () => {
+  // Tab B does not hear of A's answer (its event stream is held), so it sends its edit for the
+  // query A answered: the server refuses it (409). The draft is the edit B sent, the message
+  // names B's query, and at the open query B can restore it (it said "kept as a draft" with no
+  // way to reach it, or named another episode).
+  const session = join(scratch, 'refused.sqlite');
+  const { url, child } = await serve(['--env', 'cartpole', '--every', '4', '--init', '4', '--episodes', '16', '--session', session]);
+  try {
+    const a = await context.newPage();
+    const b = await context.newPage();
+    const problems = watch(a).concat(watch(b, [/status of 409/]));
+    // B's event stream never connects (the request is held, not failed: a failed stream
+    // would put the page offline).
+    await b.route('**/api/events**', () => {});
+    await a.goto(url);
+    await b.goto(url);
+    await waitForQuery(a);
+    await waitForQuery(b);
+    const first = await b.evaluate(() => window.ibo.queryEpisode);
+    await dragSlider(b, 4, 0.9);
+    const edit = await b.evaluate(() => window.ibo.xUser.slice());
+    await a.click('#skip');
+    await a.waitForFunction((e) => window.ibo.queryEpisode !== null && window.ibo.queryEpisode > e, first, { timeout: 60000 });
+    const refused = b.waitForResponse((r) => r.url().includes('/api/answer'));
+    await b.click('#evaluate');
+    assert.equal((await refused).status(), 409);
+    // The refusal makes B read the state again: it then shows the open query.
+    await b.waitForFunction((e) => window.ibo.queryEpisode !== null && window.ibo.queryEpisode > e, first, { timeout: 30000 });
+    assert.match(await b.locator('#message').innerText(), new RegExp(`episode ${first + 1}\\b.*not applied.*kept`, 's'));
+    assert.ok(await b.locator('#restore').isVisible(), 'the draft can be restored at the open query');
+    assert.ok(await b.locator('#evaluate').isDisabled(), 'the open query waits for a look');
+    await b.click('#restore');
+    assert.equal((await b.evaluate(() => window.ibo.xUser.slice()))[4], edit[4], 'the edit sent came back');
+    assert.ok(!(await b.locator('#evaluate').isDisabled()), 'restoring is the look');
     assert.deepEqual(problems, []);
   } finally {
     await stop(child);
@@ -649,6 +733,9 @@ test('preference mode says what it does; a page opened without the token explain
     await page.locator('#p2-preferred').check();
     await page.click('#evaluate');
     await page.locator('#result').waitFor({ state: 'visible', timeout: 30000 });
+    // Nothing was edited: the episode ran the best policy with the marks.
+    assert.match(await page.locator('#result').innerText(), /ran with your marks: return/);
+    assert.match(await page.locator('#counter').innerText(), /1 ran with your marks/);
     assert.deepEqual(await accessibility(page), [], 'accessibility in preference mode');
     await page.screenshot({ path: join(artifacts, 'preference-result.png'), fullPage: true });
     assert.deepEqual(problems, []);

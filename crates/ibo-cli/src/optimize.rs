@@ -343,11 +343,13 @@ fn setup(args: &OptimizeArgs) -> Result<Setup> {
     }
     if let Some(first) = metric.first_query(args.init).filter(|_| mode.is_interactive()) {
         if first >= args.budget as usize {
+            // Evaluations as the output counts them, from 1.
             eprintln!(
-                "note: the regular metric asks first at episode {first}, and the run has {} \
-                 evaluations: the decision maker will not be asked; give --budget above {first} \
-                 or a smaller --every",
-                args.budget
+                "note: the regular metric asks first at evaluation {}, and the run has {}: the \
+                 decision maker will not be asked; give --budget {} or more, or a smaller --every",
+                first + 1,
+                args.budget,
+                first + 1
             );
         }
     }

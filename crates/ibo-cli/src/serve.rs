@@ -110,10 +110,12 @@ fn note_first_query(request: &SpecRequest, env: &TaskName) {
     let initial = request.initial_points.unwrap_or(10);
     let episodes = request.episodes.unwrap_or_else(|| ibo_web::default_episodes(env.name()));
     if let Some(first) = metric.first_query(initial).filter(|&first| first >= episodes) {
+        // Episodes as the page counts them, from 1.
         eprintln!(
-            "note: the regular metric asks first at episode {first}, and the session has \
-             {episodes} episodes: you will not be asked; give --episodes above {first} or a \
-             smaller --every"
+            "note: the regular metric asks first at episode {}, and the session has {episodes} \
+             episodes: you will not be asked; give --episodes {} or more, or a smaller --every",
+            first + 1,
+            first + 1
         );
     }
 }

@@ -336,7 +336,7 @@ fn a_budget_within_the_initial_design_is_refused_where_it_shows_nothing() {
     // The regular metric's first ask known in advance: a run that ends before it says so.
     let late = ibo(&["optimize", "--function", "branin", "--mode", "mixture", "--budget", "25"]);
     assert!(late.status.success(), "{}", stderr(&late));
-    assert!(stderr(&late).contains("note: the regular metric asks first at episode 25"));
+    assert!(stderr(&late).contains("note: the regular metric asks first at evaluation 26"));
     let asked = ibo(&["optimize", "--function", "branin", "--mode", "mixture", "--budget", "26"]);
     assert!(!stderr(&asked).contains("note:"), "{}", stderr(&asked));
     assert!(String::from_utf8_lossy(&asked.stdout).contains("1 interaction (mixture mode)"));

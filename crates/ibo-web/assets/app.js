@@ -21,6 +21,11 @@ const app = {
   invalid: new Map(), // parameter index -> what is wrong with its typed value
   dragged: new Set(), // parameters a drag of the action curve changed
   draft: null, // an unsent edit of a query another tab answered
+  // After a query this tab showed was answered elsewhere, the next query this tab loads is
+  // not answered by a click meant for the old one: its buttons wait until the person has
+  // looked (review button or restored draft). Its episode, or null.
+  review: null,
+  replacedElsewhere: false,
   shown: null, // {rollout, caption, compare}
   player: { k: 0, playing: false, speed: 0.5, last: 0, frame: null },
   offline: false,
@@ -726,7 +731,10 @@ function endDrag() {
   app.drag = null;
   ui.preview.style.cursor = '';
   drawPreview();
-  if (app.dragged.size) setMessage(`Dragged: ${app.dragged.size} parameters changed (marked "dragged" in the table). Press "Prefer what I dragged" to keep the search near them.`);
+  if (app.dragged.size) {
+    const prefer = app.status && app.status.query && canPrefer(app.status.query.allowed);
+    setMessage(`Dragged: ${app.dragged.size} ${app.dragged.size === 1 ? 'parameter' : 'parameters'} changed (marked "dragged" in the table).${prefer ? ' Press "Prefer what I dragged" to keep the search near them.' : ''}`);
+  }
 }
 
 function drawStateBasisPreview(ctx, width, height, rep, theta) {
@@ -810,7 +818,7 @@ function drawCurve() {
   ], width);
   const best = app.status && app.status.best;
   ui.curve.setAttribute('aria-label', `learning curve: ${rows.length} episodes` + (best ? `, best return ${fmt(best.y)} in episode ${best.episode + 1}` : '') +
-    `, ${rows.filter((r) => r.source === 'dm').length} ran your edits. The history table below lists every episode.`);
+    `, ${rows.filter((r) => r.source === 'dm').length} ${ranYours(true)}. The history table below lists every episode.`);
 }
 function curveClick(event) {
   if (!app.curveMap || !app.history.length) return;
@@ -966,6 +974,11 @@ function setValue(i, value, from) {
   updateButtons();
   app.previewTimes.push(performance.now() - started);
 }
+// What an answer of this session is called: an edit where values can move, marks otherwise.
+function ranYours(plural) {
+  const move = app.session && canMove(app.session.allowed);
+  return move ? (plural ? 'ran your edits' : 'ran your edit') : 'ran with your marks';
+}
 function canMove(allowed) { return allowed.includes('shaping') || allowed.includes('mixture'); }
 function canPrefer(allowed) { return allowed.includes('preference') || allowed.includes('mixture'); }
 function loadQuery(query) {
@@ -985,11 +998,18 @@ function loadQuery(query) {
   });
   setControlsEnabled(true);
   const d = app.draft;
-  if (d) setMessage(`The query of episode ${d.episode + 1} was answered in another tab. Your unsent edit of it (${d.moved} values moved, ${d.prefers} preferred) was not applied; it is kept: "Restore my draft" brings it back here.`);
+  // (The same query shown again, say after a status that briefly said otherwise, needs no look.)
+  app.review = app.replacedElsewhere && query.episode !== app.lastShown ? query.episode : null;
+  app.replacedElsewhere = false;
+  const was = d ? d.episode : app.lastShown;
+  const look = app.review !== null ? ` This is the query of episode ${query.episode + 1}: look at it, then press "Answer this new query"${d ? ' or restore your draft' : ''}.` : '';
+  if (d) setMessage(`The query of episode ${d.episode + 1} was answered in another tab. Your unsent edit of it (${moved(d)}, ${d.prefers} preferred) was not applied; it is kept: "Restore my draft" brings it back here.${look}`);
+  else if (app.review !== null) setMessage(`The query of episode ${was + 1} was answered in another tab.${look}`);
   else setMessage('');
   renderResult();
   drawPreview();
   ui.restore.hidden = !d;
+  ui.review.hidden = app.review === null;
   const from = query.best_episode != null ? ` (episode ${query.best_episode + 1})` : '';
   if (query.best_episode == null) return;
   // Let the rollout of the DM's own edit play to its end before the new best replaces it.
@@ -1005,6 +1025,14 @@ function setControlsEnabled(enabled) {
   (app.sliders || []).forEach((c) => { c.slider.disabled = !move; c.number.disabled = !move; c.box.disabled = !prefer; });
   ui.preview.classList.toggle('draggable', move && app.session.representation.kind === 'time_basis');
 }
+function moved(draft) { return `${draft.moved} ${draft.moved === 1 ? 'value' : 'values'} moved`; }
+function reviewed() {
+  app.review = null;
+  ui.review.hidden = true;
+  setMessage('');
+  updateButtons();
+  ui.evaluate.focus();
+}
 function draftOf() {
   if (app.xUser == null || app.xBest == null) return null;
   const moved = app.xUser.filter((v, i) => Math.abs(v - app.xBest[i]) > 1e-12).length;
@@ -1019,7 +1047,9 @@ function restoreDraft() {
   if (canMove(allowed)) draft.xUser.forEach((v, i) => { const p = app.session.parameters[i]; app.xUser[i] = Math.max(p.lower, Math.min(p.upper, v)); syncControl(i); });
   if (canPrefer(allowed)) draft.preferred.forEach((v, i) => { app.preferred[i] = v; app.sliders[i].box.checked = v; app.sliders[i].tr.classList.toggle('preferred', v); });
   app.draft = null;
+  app.review = null;
   ui.restore.hidden = true;
+  ui.review.hidden = true;
   setMessage(`Your draft from episode ${draft.episode + 1} is restored: check it against the new best policy before you evaluate it.`);
   drawPreview();
   updateButtons();
@@ -1032,7 +1062,7 @@ function queryOpenHere() {
 function updateButtons() {
   const q = app.status && app.status.query;
   const waiting = queryOpenHere();
-  const live = waiting && !app.busy && !app.offline;
+  const live = waiting && !app.busy && !app.offline && app.review !== app.queryEpisode;
   ui.evaluate.disabled = !live || app.invalid.size > 0;
   ui.skip.disabled = !live;
   ui.reset.disabled = !live;
@@ -1052,6 +1082,9 @@ function feedback() {
 }
 async function submit(answer) {
   const episode = app.queryEpisode;
+  // The edit as sent: if the answer is refused, this is the draft (the controls may belong to
+  // the next query by then).
+  const sent = answer.kind === 'skip' ? null : draftOf();
   const compare = app.status.query && app.status.query.best_episode; // the best shown with the query
   app.busy = true; updateButtons(); setControlsEnabled(false);
   if (answer.kind !== 'skip') app.holdUntil = performance.now() + 3000; // see loadQuery
@@ -1089,8 +1122,13 @@ async function submit(answer) {
     ui.result.focus();
   } catch (error) {
     if (error.status === 409) {
-      setMessage(`Not applied: the query of episode ${episode + 1} is no longer open (it was answered in another tab, or the session moved on). Your edit is kept as a draft.`, true);
-      app.draft = draftOf();
+      app.draft = sent;
+      app.answeredHere = null;
+      setMessage(`Not applied: the query of episode ${episode + 1} is no longer open (it was answered in another tab, or the session moved on).${sent ? ' Your edit is kept as a draft: "Restore my draft" brings it back at the open query.' : ''}`, true);
+      // A query that is open now came after the one answered elsewhere: it waits for a look.
+      if (app.queryEpisode !== null && app.queryEpisode !== episode) { app.review = app.queryEpisode; ui.review.hidden = false; }
+      else app.replacedElsewhere = true;
+      ui.restore.hidden = !(sent && app.queryEpisode !== null && app.queryEpisode !== episode);
       resync().catch(() => {});
     } else if (error.status === 0) {
       setMessage('Not sent: the server cannot be reached. Your edit is kept; the page reconnects by itself, then press the button again.', true);
@@ -1118,8 +1156,8 @@ function renderResult() {
   ui.result.innerHTML = o.skipped
     ? `<b>You skipped the query of episode ${o.episode + 1}</b>: the optimizer ran that episode on its own. ${next}`
     : o.running
-      ? `<b>Episode ${o.episode + 1} runs your edit</b> beside the other episodes in flight; its return appears in the table when it comes back. ${next}`
-      : `<b>Episode ${o.episode + 1} ran your edit: return ${fmt(o.y)}</b> (best so far ${fmt(o.best)}). ${next}`;
+      ? `<b>Episode ${o.episode + 1} runs ${canMove(app.session.allowed) ? 'your edit' : 'with your marks'}</b> beside the other episodes in flight; its return appears in the table when it comes back. ${next}`
+      : `<b>Episode ${o.episode + 1} ${ranYours(false)}: return ${fmt(o.y)}</b> (best so far ${fmt(o.best)}). ${next}`;
 }
 function setMessage(text, isError) {
   ui.message.textContent = text;
@@ -1135,7 +1173,7 @@ function applyStatus(status) {
   const s = app.session;
   const pill = ui.status;
   pill.className = 'pill ' + (status.phase === 'starting' ? 'running' : status.phase);
-  ui.counter.textContent = `${status.completed} of ${status.budget} episodes done · ${status.interactions} ran your edits` +
+  ui.counter.textContent = `${status.completed} of ${status.budget} episodes done · ${status.interactions} ${ranYours(true)}` +
     (status.best ? ` · best return ${fmt(status.best.y)}` : '') +
     (status.in_flight && status.in_flight.length ? ` · in flight: episode${status.in_flight.length > 1 ? 's' : ''} ${status.in_flight.map((f) => f.episode + 1).join(', ')}` +
       (status.phase === 'waiting' ? ' (their returns are recorded after your answer)' : '') : '');
@@ -1146,10 +1184,12 @@ function applyStatus(status) {
     const draft = draftOf();
     if (draft) {
       app.draft = draft;
-      setMessage(`The query of episode ${app.queryEpisode + 1} was answered in another tab. Your unsent edit (${draft.moved} values moved, ${draft.prefers} preferred) was not applied; it is kept, and "Restore my draft" brings it back at the next query.`, true);
+      setMessage(`The query of episode ${app.queryEpisode + 1} was answered in another tab. Your unsent edit (${moved(draft)}, ${draft.prefers} preferred) was not applied; it is kept, and "Restore my draft" brings it back at the next query.`, true);
     } else {
       setMessage(`The query of episode ${app.queryEpisode + 1} was answered in another tab.`);
     }
+    app.lastShown = app.queryEpisode;
+    app.replacedElsewhere = true;
     app.queryEpisode = null;
     setControlsEnabled(false);
   } else if (app.queryEpisode !== null && status.phase !== 'waiting') {
@@ -1165,6 +1205,13 @@ function applyStatus(status) {
     ui.instructions.innerHTML = instructionsFor(status.query.allowed);
     if (status.query.episode !== app.queryEpisode) loadQuery(status.query);
   } else if (status.phase === 'finished') {
+    if (app.finishedShown !== true && status.best) {
+      // The session's result, once the rollout playing now (the DM's last edit) has ended.
+      app.finishedShown = true;
+      const best = status.best;
+      const wait = Math.max(0, (app.holdUntil || 0) - performance.now());
+      setTimeout(() => showEpisode(best.episode, `Best policy of the session (episode ${best.episode + 1}): return ${fmt(best.y)}`), wait);
+    }
     pill.textContent = 'Finished';
     ui.instructions.innerHTML = `The session is finished: all ${status.budget} episodes ran. Download its log as <a href="${exportLink('csv')}" download="ibo-session.csv">CSV</a> or <a href="${exportLink('json')}" download="ibo-session.json">JSON</a>, or replay any episode below.`;
     setControlsEnabled(false);
@@ -1253,7 +1300,7 @@ function connect() {
   events.onerror = () => setOffline(true);
 }
 async function main() {
-  for (const id of ['status', 'counter', 'instructions', 'scene', 'preview', 'curve', 'parameters', 'evaluate', 'skip', 'reset', 'message', 'result', 'play', 'scrub', 'speed', 'history', 'connection', 'restore']) ui[id] = document.getElementById(id);
+  for (const id of ['status', 'counter', 'instructions', 'scene', 'preview', 'curve', 'parameters', 'evaluate', 'skip', 'reset', 'message', 'result', 'play', 'scrub', 'speed', 'history', 'connection', 'restore', 'review']) ui[id] = document.getElementById(id);
   ui.sceneTitle = document.getElementById('scene-title');
   ui.sceneTime = document.getElementById('scene-time');
   ui.preferDragged = document.getElementById('prefer-dragged');
@@ -1298,6 +1345,7 @@ async function main() {
   ui.reset.addEventListener('click', () => { if (app.status.query) { const q = app.status.query; app.queryEpisode = null; loadQuery(q); updateButtons(); } });
   ui.preferDragged.addEventListener('click', preferDragged);
   ui.restore.addEventListener('click', restoreDraft);
+  ui.review.addEventListener('click', reviewed);
   ui.play.addEventListener('click', () => (app.player.playing ? pause() : play()));
   ui.scrub.addEventListener('input', () => { if (!app.shown) return; pause(); app.player.k = Number(ui.scrub.value); drawScene(app.shown.rollout, app.player.k); });
   ui.speed.addEventListener('change', () => { app.player.speed = Number(ui.speed.value); });

@@ -45,7 +45,9 @@ pub fn summary(spec: &SessionSpec, info: &StoreInfo, events: &[LoggedEvent]) -> 
             let _ = writeln!(
                 out,
                 "best         return {} at episode {} ({})",
-                best.y, best.episode, best.source
+                best.y,
+                best.episode + 1,
+                best.source
             );
         }
         None => {

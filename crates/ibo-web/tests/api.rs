@@ -301,6 +301,18 @@ fn rollouts_and_exports_reproduce_the_log() {
     for line in expected_lines {
         assert!(summary.contains(line), "{line:?} missing in\n{summary}");
     }
+    // The best episode is named as the page names it, counting from 1 (the exports keep the
+    // 0-based index of the API).
+    let best = store.events().unwrap();
+    let rows: Vec<(usize, f64)> = best
+        .iter()
+        .filter_map(|e| match &e.event {
+            ibo_web::Event::Observation { episode, y, .. } => Some((*episode, *y)),
+            _ => None,
+        })
+        .collect();
+    let top = rows.iter().fold(rows[0], |b, r| if r.1 > b.1 { *r } else { b });
+    assert!(summary.contains(&format!("at episode {} (", top.0 + 1)), "{summary}");
     let csv = ibo_web::export::csv(store.spec(), &events);
     assert!(csv.lines().nth(4).unwrap().starts_with("3,dm,"), "{csv}");
     assert!(csv.lines().nth(4).unwrap().contains(",mixture,2,"), "{csv}");
