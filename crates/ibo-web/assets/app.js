@@ -240,6 +240,25 @@ function axes(ctx, box, xRange, yRange, xLabel, yLabel) {
   ctx.restore();
   return { sx, sy };
 }
+// How many rows `legend` takes for these labels from `x` in a canvas `width` wide.
+function legendRows(ctx, x, labels, width) {
+  ctx.font = '12px system-ui, sans-serif';
+  const start = x;
+  let rows = 1;
+  for (const label of labels) {
+    const w = 28 + ctx.measureText(label).width;
+    if (width && x > start && x + w > width - 4) { x = start; rows += 1; }
+    x += w;
+  }
+  return rows;
+}
+// A plot box of `box`'s shape whose top lies below a legend of `labels` drawn at y = 10 (or 12):
+// every row after the first moves the top down by one row (they overlapped the plot when the
+// legend wrapped on a narrow screen).
+function belowLegend(ctx, box, labels, width) {
+  const extra = 16 * (legendRows(ctx, box.left, labels, width) - 1);
+  return Object.assign({}, box, { top: box.top + extra, height: box.height - extra });
+}
 function legend(ctx, x, y, items, width) {
   ctx.font = '12px system-ui, sans-serif';
   ctx.textAlign = 'left';
@@ -422,7 +441,14 @@ function drawReacher(ctx, width, height, trace, state, k, compare) {
 }
 function drawPanda(ctx, width, height, trace, k, compare) {
   const s = trace.scene;
-  const [x0, y0, x1, y1] = s.workspace;
+  const [w0, v0, w1, v1] = s.workspace;
+  // The view is the workspace, widened to the commanded path where that leaves it (the path
+  // ran off the plot, so where it went could not be seen); the workspace is drawn inside.
+  let [x0, y0, x1, y1] = [w0, v0, w1, v1];
+  for (const p of app.plannedPath || []) {
+    x0 = Math.min(x0, p[0] - 0.02); x1 = Math.max(x1, p[0] + 0.02);
+    y0 = Math.min(y0, p[1] - 0.02); y1 = Math.max(y1, p[1] + 0.02);
+  }
   // Seen from above with the robot's x axis pointing up the screen and its y axis to the left.
   // The plot box leaves room for the caption above and the axes below and to the left.
   const box = { left: 48, top: 40, width: width - 60, height: height - 80 };
@@ -434,6 +460,10 @@ function drawPanda(ctx, width, height, trace, k, compare) {
   const [right, bottom] = P([x0, y0]);
   ctx.strokeStyle = '#8a93a3'; ctx.lineWidth = 1;
   ctx.strokeRect(left, top, right - left, bottom - top);
+  if (x0 < w0 || y0 < v0 || x1 > w1 || y1 > v1) {
+    const [wl, wt] = P([w1, v1]), [wr, wb] = P([w0, v0]);
+    ctx.setLineDash([2, 3]); ctx.strokeRect(wl, wt, wr - wl, wb - wt); ctx.setLineDash([]);
+  }
   // Axes in metres along the workspace's edges.
   ctx.fillStyle = '#545e6f'; ctx.font = '11px system-ui, sans-serif';
   ctx.textAlign = 'center'; ctx.textBaseline = 'top';
@@ -458,7 +488,9 @@ function drawPanda(ctx, width, height, trace, k, compare) {
   ctx.fillStyle = 'rgba(200,58,58,0.18)'; ctx.strokeStyle = '#c83a3a'; ctx.lineWidth = 2;
   ctx.fillRect(zl, zt, zr - zl, zb - zt); ctx.strokeRect(zl, zt, zr - zl, zb - zt);
   ctx.fillStyle = '#a32020'; ctx.font = '11px system-ui, sans-serif'; ctx.textAlign = 'center'; ctx.textBaseline = 'middle';
-  ctx.fillText('exclusion zone', (zl + zr) / 2, (zt + zb) / 2);
+  // The label fits its box (at 390 px "exclusion zone" spilled out of it).
+  const zoneLabel = ctx.measureText('exclusion zone').width <= zr - zl - 4 ? 'exclusion zone' : 'zone';
+  ctx.fillText(zoneLabel, (zl + zr) / 2, (zt + zb) / 2);
   const goal = P(s.goal);
   ctx.fillStyle = 'rgba(46,154,90,0.25)'; ctx.strokeStyle = '#2e9a5a';
   ctx.beginPath(); ctx.arc(goal[0], goal[1], Math.max(4, s.goal_radius * scale), 0, 2 * Math.PI); ctx.fill(); ctx.stroke();
@@ -569,7 +601,8 @@ function drawTimeBasisPreview(ctx, width, height, rep, theta, reference) {
     for (const t of times) for (const u of policy(t)) { ymin = Math.min(ymin, u); ymax = Math.max(ymax, u); }
     const pad = (ymax - ymin) * 0.05; ymin -= pad; ymax += pad;
   }
-  const box = { left: 56, top: 40, width: width - 70, height: height - 84 };
+  const box = belowLegend(ctx, { left: 56, top: 40, width: width - 70, height: height - 84 },
+    names.map(stripUnit).concat(['best (dashed)', 'limits']), width);
   const unit = unitOf(names[0]);
   const { sx, sy } = axes(ctx, box, [0, horizon], [ymin, ymax], 'time [s]', 'action' + (unit ? ' [' + unit + ']' : ''));
   app.previewMap = { box, horizon, yRange: [ymin, ymax], sx, sy, dims,
@@ -626,7 +659,7 @@ function drawPathPreview(ctx, width, height, rep, theta, reference) {
   let ymin = Infinity, ymax = -Infinity;
   for (const p of path.concat(best || [])) for (const v of p) { ymin = Math.min(ymin, v); ymax = Math.max(ymax, v); }
   const pad = Math.max(0.02, (ymax - ymin) * 0.05); ymin -= pad; ymax += pad;
-  const box = { left: 56, top: 40, width: width - 70, height: height - 84 };
+  const box = belowLegend(ctx, { left: 56, top: 40, width: width - 70, height: height - 84 }, ['x', 'y', 'best (dashed)'], width);
   const { sx, sy } = axes(ctx, box, [0, rep.duration], [ymin, ymax], 'time [s]', 'position [m]');
   const colours = ['#2f6fdb', '#e07b1a'];
   ctx.save(); ctx.beginPath(); ctx.rect(box.left, box.top, box.width, box.height); ctx.clip();
@@ -741,7 +774,10 @@ function drawStateBasisPreview(ctx, width, height, rep, theta) {
   // Push direction over pole angle x pole angular velocity, cart at rest in the middle.
   const thetaMax = rep.scales[2];
   const omegaMax = rep.scales[3];
-  const box = { left: 56, top: 40, width: width - 70, height: height - 84 };
+  // Short labels on a phone, so that the legend keeps to one row and the plot its height.
+  const narrow = width < 460;
+  const labels = narrow ? ['push right', 'push left (cart at 0 m)', 'rollout'] : ['push right', 'push left (cart at rest at 0 m)', 'the animated rollout'];
+  const box = belowLegend(ctx, { left: 56, top: 40, width: width - 70, height: height - 84 }, labels, width);
   const xr = [-thetaMax * 180 / Math.PI, thetaMax * 180 / Math.PI], yr = [-omegaMax, omegaMax];
   const nx = 72, ny = 36;
   const cw = box.width / nx, ch = box.height / ny;
@@ -754,7 +790,7 @@ function drawStateBasisPreview(ctx, width, height, rep, theta) {
       ctx.fillRect(box.left + i * cw, box.top + j * ch, cw + 0.5, ch + 0.5);
     }
   }
-  const { sx, sy } = axes(ctx, box, xr, yr, 'pole angle [deg] (positive: leaning right)', 'pole angular velocity [rad/s]');
+  const { sx, sy } = axes(ctx, box, xr, yr, narrow ? 'pole angle [deg] (+: right)' : 'pole angle [deg] (positive: leaning right)', narrow ? 'ang. vel. [rad/s]' : 'pole angular velocity [rad/s]');
   const shown = app.shown && app.shown.rollout;
   if (shown) {
     const states = [shown.trace.initial_state].concat(shown.trace.steps.map((s) => s.state));
@@ -767,9 +803,9 @@ function drawStateBasisPreview(ctx, width, height, rep, theta) {
     ctx.restore();
   }
   legend(ctx, box.left, 10, [
-    { label: 'push right', draw: (c, x, y) => { c.fillStyle = '#cfe0fb'; c.fillRect(x - 6, y - 6, 12, 12); } },
-    { label: 'push left (cart at rest at 0 m)', draw: (c, x, y) => { c.fillStyle = '#fbe1c7'; c.fillRect(x - 6, y - 6, 12, 12); } },
-    { label: 'the animated rollout', draw: (c, x, y) => { c.strokeStyle = '#1d2430'; c.beginPath(); c.moveTo(x - 7, y); c.lineTo(x + 7, y); c.stroke(); } },
+    { label: labels[0], draw: (c, x, y) => { c.fillStyle = '#cfe0fb'; c.fillRect(x - 6, y - 6, 12, 12); } },
+    { label: labels[1], draw: (c, x, y) => { c.fillStyle = '#fbe1c7'; c.fillRect(x - 6, y - 6, 12, 12); } },
+    { label: labels[2], draw: (c, x, y) => { c.strokeStyle = '#1d2430'; c.beginPath(); c.moveTo(x - 7, y); c.lineTo(x + 7, y); c.stroke(); } },
   ], width);
 }
 
@@ -778,7 +814,8 @@ function drawCurve() {
   const { ctx, width, height } = setupCanvas(ui.curve, 200);
   const rows = app.history;
   const budget = app.session ? app.session.episodes : 1;
-  const box = { left: 64, top: 40, width: width - 84, height: height - 84 };
+  const box = belowLegend(ctx, { left: 64, top: 40, width: width - 84, height: height - 84 },
+    ['best so far', 'initial design', 'optimizer (BO)', 'your edit'], width);
   let ymin = Infinity, ymax = -Infinity;
   for (const r of rows) { ymin = Math.min(ymin, r.y); ymax = Math.max(ymax, r.y); }
   if (!isFinite(ymin)) { ymin = 0; ymax = 1; }
