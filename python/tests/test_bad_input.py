@@ -250,6 +250,9 @@ def test_one_point_to_predict_and_a_one_element_value_say_what_to_pass():
     assert mean.shape == sd.shape == (1,)
     with pytest.raises(TypeError, match=r"y must be a number, got array\(\[1.5\]\)"):
         opt.tell([0.2, 0.2], np.array([1.5]))
+    for flag in (True, np.bool_(False)):
+        with pytest.raises(TypeError, match="y must be a number, got (np.)?(True|False)_? of type bool"):
+            opt.tell([0.2, 0.2], flag)
     opt.tell([0.2, 0.2], np.float32(1.5))
     session = ibo.InteractiveSession([(0, 1), (0, 1)], mode="baseline", seed=0)
     session.next_step()

@@ -101,6 +101,11 @@ def test_an_objective_that_returns_no_number_is_told_what_to_return():
     session = ibo.InteractiveSession([(0.0, 1.0)], mode="baseline")
     with pytest.raises(TypeError, match="returned None of type NoneType; return a float"):
         session.run(lambda x: None, budget=3)
+    # A success flag or a one-element array is no return either (True was taken as 1.0).
+    with pytest.raises(TypeError, match="returned True of type bool; return a float"):
+        session.run(lambda x: True, budget=3)
+    with pytest.raises(TypeError, match=r"returned array\(\[0.5\]\) of type ndarray"):
+        session.run(lambda x: np.array([0.5]), budget=3)
     assert session.episode == 0
 
 

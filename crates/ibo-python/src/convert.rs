@@ -64,7 +64,10 @@ pub fn number(object: &Bound<'_, PyAny>, what: &str) -> PyResult<f64> {
     // Older numpy converts a one-element array to a float with only a DeprecationWarning.
     let array = object.is_instance(&numpy.getattr("ndarray")?)?
         && object.getattr("ndim")?.extract::<usize>()? > 0;
-    let value = if array { None } else { object.extract::<f64>().ok() };
+    // True is an int to Python, and a slip for a value (a success flag passed as the return).
+    let flag = object.is_instance_of::<pyo3::types::PyBool>()
+        || object.is_instance(&numpy.getattr("bool_")?)?;
+    let value = if array || flag { None } else { object.extract::<f64>().ok() };
     value.ok_or_else(|| {
         pyo3::exceptions::PyTypeError::new_err(format!(
             "{what} must be a number, got {} of type {}; pass a float (for a one-element array \

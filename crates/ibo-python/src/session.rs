@@ -657,7 +657,8 @@ impl Objective for CallableObjective {
         Python::attach(|py| {
             let result =
                 array1(py, x).and_then(|x| self.function.bind(py).call1((x,))).and_then(|value| {
-                    value.extract::<f64>().map_err(|_| {
+                    // A bool or a one-element array is refused, as by tell.
+                    convert::number(&value, "the return").map_err(|_| {
                         pyo3::exceptions::PyTypeError::new_err(format!(
                             "the objective returned {} of type {}; return a float (the return of \
                          the episode, or the value to minimize)",
