@@ -110,11 +110,17 @@ pub fn run(args: ExperimentArgs) -> Result<()> {
     );
     let outcome = run_experiment(&experiment, &out, &options).map_err(with_flags)?;
     if outcome.runs_skipped > 0 || outcome.rows_discarded > 0 {
+        let discarded = if outcome.rows_discarded > 0 {
+            format!(
+                "; {} of unfinished runs discarded, and those runs ran again",
+                crate::count(outcome.rows_discarded, "episode row", "episode rows")
+            )
+        } else {
+            String::new()
+        };
         eprintln!(
-            "resumed: {} already finished; {} of unfinished runs discarded, and those runs \
-             ran again",
-            crate::count(outcome.runs_skipped, "run was", "runs were"),
-            crate::count(outcome.rows_discarded, "episode row", "episode rows")
+            "resumed: {} already finished{discarded}",
+            crate::count(outcome.runs_skipped, "run was", "runs were")
         );
     }
     eprintln!(
@@ -138,6 +144,17 @@ pub fn run(args: ExperimentArgs) -> Result<()> {
 
 pub fn report(args: ReportArgs) -> Result<()> {
     let out = args.out.clone().unwrap_or_else(|| args.dir.clone());
+    let dir = &args.dir;
+    if !dir.join(ibo_experiments::store::DATABASE).exists() && dir.join("runs").is_dir() {
+        bail!(
+            "{} is the folder of an `ibo sweep`: its report is {}/report.md, which the sweep \
+             writes (rerun the sweep to remake it); `ibo report {}/runs/NAME` reports one of its \
+             runs",
+            dir.display(),
+            dir.display(),
+            dir.display()
+        );
+    }
     if args.csv {
         let store = ibo_experiments::Store::open_existing(&args.dir)?;
         let names: Vec<String> = store

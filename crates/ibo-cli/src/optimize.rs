@@ -341,17 +341,26 @@ fn setup(args: &OptimizeArgs) -> Result<Setup> {
             mode.name()
         );
     }
-    if let Some(first) = metric.first_query(args.init).filter(|_| mode.is_interactive()) {
-        if first >= args.budget as usize {
-            // Evaluations as the output counts them, from 1.
-            eprintln!(
-                "note: the regular metric asks first at evaluation {}, and the run has {}: the \
-                 decision maker will not be asked; give --budget {} or more, or a smaller --every",
-                first + 1,
-                args.budget,
-                first + 1
-            );
+    // Flags of a kind of answer that the mode does not give.
+    let dm_given = args.dm.given();
+    let unused: Vec<&str> = match mode {
+        Mode::Preference => {
+            dm_given.iter().copied().filter(|f| matches!(*f, "--dm-step" | "--dm-noise")).collect()
         }
+        Mode::Shaping if args.metric.sigma_pref.is_some() => vec!["--sigma-pref"],
+        _ => Vec::new(),
+    };
+    if !unused.is_empty() {
+        let (of, what) = match mode {
+            Mode::Preference => ("shaping and mixture", "the preference mode moves no value"),
+            _ => ("preference and mixture", "the shaping mode has no preferences"),
+        };
+        bail!(
+            "{} {} to --mode {of}, and {what}: drop {}",
+            unused.join(", "),
+            if unused.len() == 1 { "belongs" } else { "belong" },
+            if unused.len() == 1 { "it" } else { "them" }
+        );
     }
     if mode.is_interactive() {
         let given = args.dm.given();
@@ -372,6 +381,18 @@ fn setup(args: &OptimizeArgs) -> Result<Setup> {
                 ignored.join(", "),
                 if ignored.len() == 1 { "belongs" } else { "belong" },
                 if ignored.len() == 1 { "it" } else { "them" }
+            );
+        }
+    }
+    if let Some(first) = metric.first_query(args.init).filter(|_| mode.is_interactive()) {
+        if first >= args.budget as usize {
+            // Evaluations as the output counts them, from 1.
+            eprintln!(
+                "note: the regular metric asks first at evaluation {}, and the run has {}: the \
+                 decision maker will not be asked; give --budget {} or more, or a smaller --every",
+                first + 1,
+                args.budget,
+                first + 1
             );
         }
     }

@@ -109,6 +109,10 @@ fn note_first_query(request: &SpecRequest, env: &TaskName) {
     let metric = request.metric.clone().unwrap_or_else(ibo_interactive::MetricConfig::regular);
     let initial = request.initial_points.unwrap_or(10);
     let episodes = request.episodes.unwrap_or_else(|| ibo_web::default_episodes(env.name()));
+    // Episodes within the design are refused when the session is made; no note before that.
+    if episodes <= initial {
+        return;
+    }
     if let Some(first) = metric.first_query(initial).filter(|&first| first >= episodes) {
         // Episodes as the page counts them, from 1.
         eprintln!(
@@ -151,6 +155,12 @@ fn with_flags(error: ibo_web::Error) -> anyhow::Error {
 }
 
 pub fn run(args: ServeArgs) -> Result<()> {
+    if args.mode == Some(InteractiveModeArg::Shaping) && args.metric.sigma_pref.is_some() {
+        anyhow::bail!(
+            "--sigma-pref belongs to --mode preference and mixture (how a preference narrows \
+             the proposal), and --mode shaping has no preferences: drop it"
+        );
+    }
     let stray: Vec<&str> = args.ros2.given().into_iter().filter(|f| *f != "--ros2-task").collect();
     if args.env != Some(EnvArg::Ros2) && !stray.is_empty() {
         anyhow::bail!(
@@ -187,6 +197,10 @@ pub fn run(args: ServeArgs) -> Result<()> {
     let state = match (server.created(), server.restarted_in_flight()) {
         (true, _) => "new session".to_string(),
         (false, 0) => format!("resumed after {} episodes", server.completed()),
+        (false, 1) => format!(
+            "resumed after {} episodes; the one that was in flight runs again first",
+            server.completed()
+        ),
         (false, n) => format!(
             "resumed after {} episodes; the {n} that were in flight run again first",
             server.completed()

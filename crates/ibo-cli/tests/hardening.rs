@@ -175,7 +175,7 @@ fn an_experiment_database_is_not_taken_for_a_session() {
 /// anything runs: the simulated DM's habits with `--dm ros2`, the ROS2 timeout without it.
 #[test]
 fn decision_maker_flags_of_the_other_kind_are_refused() {
-    let base = ["optimize", "--function", "branin", "--budget", "12", "--mode", "preference"];
+    let base = ["optimize", "--function", "branin", "--budget", "12", "--mode", "mixture"];
     let cases: [(&[&str], &str); 3] = [
         (
             &["--dm", "ros2", "--dm-step", "0.3"],
@@ -242,12 +242,32 @@ fn flags_that_would_be_dropped_are_refused() {
             vec!["serve", "--resend-interval", "2", "--session", session, "--port", "0"],
             "--resend-interval belongs to --env ros2",
         ),
+        // A kind of answer the mode does not give.
+        (
+            vec![
+                "optimize", "--function", "branin", "--budget", "14", "--mode", "preference",
+                "--dm-step", "0.3", "--dm-noise", "0",
+            ],
+            "--dm-step, --dm-noise belong to --mode shaping and mixture",
+        ),
+        (
+            vec![
+                "optimize", "--function", "branin", "--budget", "14", "--mode", "shaping",
+                "--sigma-pref", "0.02",
+            ],
+            "--sigma-pref belongs to --mode preference and mixture",
+        ),
+        (
+            vec!["serve", "--mode", "shaping", "--sigma-pref", "0.02", "--session", session],
+            "--sigma-pref belongs to --mode preference and mixture",
+        ),
     ];
     for (args, message) in cases {
         let out = ibo(&args);
         let text = stderr(&out);
         assert_eq!(out.status.code(), Some(1), "{args:?}: {text}");
         assert!(text.contains(message), "{args:?}: {text}");
+        assert!(!text.contains("note:"), "{args:?}: a note before the refusal: {text}");
         assert!(String::from_utf8_lossy(&out.stdout).is_empty(), "{args:?} ran");
     }
     assert!(!std::path::Path::new(session).exists(), "a refused serve made its session file");
@@ -331,6 +351,9 @@ fn a_budget_within_the_initial_design_is_refused_where_it_shows_nothing() {
         assert!(text.contains(message), "{args:?}: {text}");
     }
     assert!(!session.exists(), "a refused serve made its session file");
+    for (args, _) in &cases {
+        assert!(!stderr(&ibo(args)).contains("note:"), "{args:?}: a note before the refusal");
+    }
     let design = ibo(&["optimize", "--function", "branin", "--init", "20", "--budget", "5"]);
     assert!(design.status.success(), "{}", stderr(&design));
     // The regular metric's first ask known in advance: a run that ends before it says so.
@@ -372,4 +395,17 @@ fn a_resumed_sessions_metric_is_the_base_of_its_flags() {
     let out = ibo(&["serve", "--port", "0", "--session", file, "--every", "5"]);
     let text = stderr(&out);
     assert!(text.contains("the metric is improvement (the stored session's)"), "{text}");
+}
+
+/// `ibo report` on a sweep's folder says where the sweep's report is (it said to run `ibo
+/// experiment` into it).
+#[test]
+fn report_on_a_sweep_folder_points_to_its_report() {
+    let dir = temp_dir("sweep-report");
+    std::fs::create_dir_all(dir.join("runs").join("ei")).unwrap();
+    let out = ibo(&["report", dir.to_str().unwrap()]);
+    let text = stderr(&out);
+    assert_eq!(out.status.code(), Some(1), "{text}");
+    assert!(text.contains("is the folder of an `ibo sweep`: its report is"), "{text}");
+    assert!(text.contains("/runs/NAME"), "{text}");
 }

@@ -31,11 +31,12 @@ pub fn summary(spec: &SessionSpec, info: &StoreInfo, events: &[LoggedEvent]) -> 
         .count();
     let _ = writeln!(
         out,
-        "sources      {} init, {} bo, {} dm; {} skipped queries",
+        "sources      {} init, {} bo, {} dm; {} skipped {}",
         count(Source::Init),
         count(Source::Bo),
         count(Source::Dm),
-        skips
+        skips,
+        if skips == 1 { "query" } else { "queries" }
     );
     match rows.iter().fold(None::<&crate::view::EpisodeRow>, |best, r| match best {
         Some(b) if b.y >= r.y => Some(b),
