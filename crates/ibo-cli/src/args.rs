@@ -119,23 +119,21 @@ impl MetricArgs {
             (stray.iter().map(|(flag, _, _)| *flag).collect(), owner)
         };
         if !of_another.is_empty() {
-            bail!(
-                "{} {} to --metric {owner}, and the metric is {}{}: use --metric {owner}, or \
-                 drop {}",
-                of_another.join(", "),
-                if of_another.len() == 1 { "belongs" } else { "belong" },
-                match chosen {
-                    MetricArg::Random => "random",
-                    MetricArg::Regular => "regular",
-                    MetricArg::Improvement => "improvement",
-                },
-                match (self.metric, stored_kind) {
-                    (Some(_), _) => "",
-                    (None, Some(_)) => " (the stored session's)",
-                    (None, None) => " (the default)",
-                },
-                if of_another.len() == 1 { "it" } else { "them" }
-            );
+            let name = match chosen {
+                MetricArg::Random => "random",
+                MetricArg::Regular => "regular",
+                MetricArg::Improvement => "improvement",
+            };
+            let whose = match (self.metric, stored_kind) {
+                (Some(_), _) => "",
+                (None, Some(_)) => " (the stored session's)",
+                (None, None) => " (the default)",
+            };
+            return Err(crate::dropped_flags(
+                &of_another,
+                &format!("--metric {owner}, and the metric is {name}{whose}"),
+                &format!("use --metric {owner}, or "),
+            ));
         }
         let base = match stored {
             Some(m) if Some(chosen) == stored_kind => m.clone(),

@@ -107,6 +107,19 @@ pub(crate) fn count(n: usize, one: &str, many: &str) -> String {
     format!("{n} {}", if n == 1 { one } else { many })
 }
 
+/// The refusal of flags that would have no effect: "F1, F2 belong to OWNER: INSTEAD drop
+/// them" ("belongs" and "it" for one flag). `instead` is an alternative ending in ", or ", or
+/// empty.
+pub(crate) fn dropped_flags(flags: &[&str], owner: &str, instead: &str) -> anyhow::Error {
+    let one = flags.len() == 1;
+    anyhow::anyhow!(
+        "{} {} to {owner}: {instead}drop {}",
+        flags.join(", "),
+        if one { "belongs" } else { "belong" },
+        if one { "it" } else { "them" }
+    )
+}
+
 /// The error and its causes, joined by ": ", leaving out a cause that the text before it
 /// already says (an error that shows its source would print the OS error twice).
 fn message(error: &anyhow::Error) -> String {

@@ -138,6 +138,9 @@ pub struct OptimizeArgs {
     pub ros2: Ros2EnvArgs,
 }
 
+/// Whom the ROS2 environment's flags belong to, in their refusals (optimize and serve).
+pub const ROS2_ENV: &str = "--env ros2 (episodes on environment nodes over ROS2)";
+
 /// Seconds `--objective-timeout` waits for an answer by default.
 const DEFAULT_OBJECTIVE_TIMEOUT: f64 = 60.0;
 
@@ -298,21 +301,25 @@ fn setup(args: &OptimizeArgs) -> Result<Setup> {
     if !mode.is_interactive() {
         let given = [args.metric.given(), args.dm.given()].concat();
         if !given.is_empty() {
-            bail!(
-                "{} {} to the interactive modes (the decision maker, when it is asked and how \
-                 its answers move the proposal), and --mode {} never asks one: add --mode \
-                 preference, shaping or mixture, or drop {}",
-                given.join(", "),
-                if given.len() == 1 { "belongs" } else { "belong" },
-                mode.name(),
-                if given.len() == 1 { "it" } else { "them" }
-            );
+            return Err(crate::dropped_flags(
+                &given,
+                &format!(
+                    "the interactive modes (the decision maker, when it is asked and how its \
+                     answers move the proposal), and --mode {} never asks one",
+                    mode.name()
+                ),
+                "add --mode preference, shaping or mixture, or ",
+            ));
         }
     }
     if args.objective_cmd.is_none()
         && args.objective_timeout.total_cmp(&DEFAULT_OBJECTIVE_TIMEOUT).is_ne()
     {
-        bail!("--objective-timeout belongs to --objective-cmd (how long to wait for each answer): drop it");
+        return Err(crate::dropped_flags(
+            &["--objective-timeout"],
+            "--objective-cmd (how long to wait for each answer)",
+            "",
+        ));
     }
     let ros2_dm = mode.is_interactive() && args.dm.dm == DmArg::Ros2;
     let ros2: Vec<&str> = args
@@ -322,13 +329,8 @@ fn setup(args: &OptimizeArgs) -> Result<Setup> {
         .filter(|f| args.env != Some(EnvArg::Ros2) && !(ros2_dm && *f == "--namespace"))
         .collect();
     if !ros2.is_empty() {
-        bail!(
-            "{} {} to --env ros2 (episodes on environment nodes over ROS2){}: drop {}",
-            ros2.join(", "),
-            if ros2.len() == 1 { "belongs" } else { "belong" },
-            if ros2 == ["--namespace"] { " and to --dm ros2" } else { "" },
-            if ros2.len() == 1 { "it" } else { "them" }
-        );
+        let also = if ros2 == ["--namespace"] { " and to --dm ros2" } else { "" };
+        return Err(crate::dropped_flags(&ros2, &format!("{ROS2_ENV}{also}"), ""));
     }
     let metric = args.metric.metric()?.unwrap_or_else(MetricConfig::regular);
     let proposal = args.metric.proposal()?.unwrap_or_default();
@@ -355,12 +357,7 @@ fn setup(args: &OptimizeArgs) -> Result<Setup> {
             Mode::Preference => ("shaping and mixture", "the preference mode moves no value"),
             _ => ("preference and mixture", "the shaping mode has no preferences"),
         };
-        bail!(
-            "{} {} to --mode {of}, and {what}: drop {}",
-            unused.join(", "),
-            if unused.len() == 1 { "belongs" } else { "belong" },
-            if unused.len() == 1 { "it" } else { "them" }
-        );
+        return Err(crate::dropped_flags(&unused, &format!("--mode {of}, and {what}"), ""));
     }
     if mode.is_interactive() {
         let given = args.dm.given();
@@ -376,12 +373,7 @@ fn setup(args: &OptimizeArgs) -> Result<Setup> {
             ),
         };
         if !ignored.is_empty() {
-            bail!(
-                "{} {} to {by}: drop {}",
-                ignored.join(", "),
-                if ignored.len() == 1 { "belongs" } else { "belong" },
-                if ignored.len() == 1 { "it" } else { "them" }
-            );
+            return Err(crate::dropped_flags(&ignored, by, ""));
         }
     }
     if let Some(first) = metric.first_query(args.init).filter(|_| mode.is_interactive()) {

@@ -156,19 +156,16 @@ fn with_flags(error: ibo_web::Error) -> anyhow::Error {
 
 pub fn run(args: ServeArgs) -> Result<()> {
     if args.mode == Some(InteractiveModeArg::Shaping) && args.metric.sigma_pref.is_some() {
-        anyhow::bail!(
-            "--sigma-pref belongs to --mode preference and mixture (how a preference narrows \
-             the proposal), and --mode shaping has no preferences: drop it"
-        );
+        return Err(crate::dropped_flags(
+            &["--sigma-pref"],
+            "--mode preference and mixture (how a preference narrows the proposal), and --mode \
+             shaping has no preferences",
+            "",
+        ));
     }
     let stray: Vec<&str> = args.ros2.given().into_iter().filter(|f| *f != "--ros2-task").collect();
     if args.env != Some(EnvArg::Ros2) && !stray.is_empty() {
-        anyhow::bail!(
-            "{} {} to --env ros2 (episodes on environment nodes over ROS2): drop {}",
-            stray.join(", "),
-            if stray.len() == 1 { "belongs" } else { "belong" },
-            if stray.len() == 1 { "it" } else { "them" }
-        );
+        return Err(crate::dropped_flags(&stray, crate::optimize::ROS2_ENV, ""));
     }
     let env = args.task_name()?.unwrap_or(TaskName::Cartpole);
     let session =

@@ -46,6 +46,24 @@ fn finished_runs(file: &Path) -> i64 {
     connection.query_row("SELECT COUNT(*) FROM runs", [], |row| row.get(0)).unwrap_or(0)
 }
 
+/// `ibo experiment CONFIG --out OUT --jobs JOBS --quiet` in the background (stderr piped),
+/// returned once its first run is stored.
+fn experiment_in_background(config: &Path, out: &Path, jobs: usize) -> std::process::Child {
+    let child = Command::new(env!("CARGO_BIN_EXE_ibo"))
+        .args(["experiment", config.to_str().unwrap(), "--out", out.to_str().unwrap()])
+        .args(["--jobs", &jobs.to_string(), "--quiet"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let started = Instant::now();
+    while finished_runs(&out.join("results.sqlite")) == 0 {
+        assert!(started.elapsed() < Duration::from_secs(120), "no run finished in 120 s");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child
+}
+
 /// A config that cannot be read: the OS error once (it was printed twice).
 #[test]
 fn a_missing_config_names_the_os_error_once() {
@@ -64,21 +82,10 @@ fn an_interrupted_experiment_says_how_to_go_on() {
     let dir = fresh_dir("interrupt");
     let config = long_config(&dir);
     let out = dir.join("out");
-    let child = Command::new(env!("CARGO_BIN_EXE_ibo"))
-        .args(["experiment", config.to_str().unwrap(), "--out", out.to_str().unwrap()])
-        .args(["--jobs", "2", "--quiet"])
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let child = experiment_in_background(&config, &out, 2);
     // Interrupted once a run is stored, so that the rerun has results to refuse (a fixed wait
     // after the database appeared once came before anything was stored, and the rerun then
     // rightly started afresh).
-    let started = Instant::now();
-    while finished_runs(&out.join("results.sqlite")) == 0 {
-        assert!(started.elapsed() < Duration::from_secs(120), "no run finished in 120 s");
-        std::thread::sleep(Duration::from_millis(20));
-    }
     let status = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
     assert!(status.success());
     let output = child.wait_with_output().unwrap();
@@ -112,18 +119,7 @@ fn a_second_invocation_on_a_running_folder_is_refused() {
     let text = std::fs::read_to_string(&config).unwrap();
     assert!(text.contains("episodes = 60") && text.contains("runs = 6 "), "update this test");
     let out = dir.join("out");
-    let first = Command::new(env!("CARGO_BIN_EXE_ibo"))
-        .args(["experiment", config.to_str().unwrap(), "--out", out.to_str().unwrap()])
-        .args(["--jobs", "1", "--quiet"])
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let started = Instant::now();
-    while finished_runs(&out.join("results.sqlite")) == 0 {
-        assert!(started.elapsed() < Duration::from_secs(120), "no run finished in 120 s");
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    let first = experiment_in_background(&config, &out, 1);
     let config = config.to_str().unwrap();
     for extra in [&["--resume"][..], &[]] {
         let args = [&["experiment", config, "--out", out.to_str().unwrap()][..], extra].concat();
