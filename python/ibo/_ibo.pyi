@@ -22,7 +22,7 @@ class Optimizer:
         names: Optional[Sequence[str]] = None,
         direction: str = "maximize",
         kernel: str = "auto",
-        acquisition: str = "log-ei",
+        acquisition: str = "auto",
         kappa: Optional[float] = None,
         ucb_lambda: Optional[float] = None,
         initial_points: int = 10,

@@ -352,6 +352,18 @@ def test_the_parameter_of_another_acquisition_is_refused():
     assert ucb["config"]["acquisition"] == {"kind": "ucb", "lambda": 3.0}
     assert ei["config"]["acquisition"] == {"kind": "ei", "kappa": 0.1}
     assert default["config"]["acquisition"] == {"kind": "log-ei", "kappa": 0.0}
+    # "auto", the default: log-EI, and UCB at the asks whose fit reads the values as noisy;
+    # a named acquisition is used at every ask.
+    assert default["config"]["noisy_acquisition"] == {"kind": "ucb", "lambda": 2.0}
+    assert ucb["config"]["noisy_acquisition"] is None and ei["config"]["noisy_acquisition"] is None
+    auto = ibo.Optimizer([(0, 1)], acquisition="auto", kappa=0.1, ucb_lambda=3.0).config
+    assert auto["acquisition"] == {"kind": "log-ei", "kappa": 0.1}
+    assert auto["noisy_acquisition"] == {"kind": "ucb", "lambda": 3.0}
+    assert ibo.Optimizer([(0, 1)], acquisition="log-ei").config["noisy_acquisition"] is None
+    with pytest.raises(ValueError, match="choose one of: auto, ei, log-ei, pi, ucb"):
+        ibo.Optimizer([(0, 1)], acquisition="thompson")
+    with pytest.raises(ValueError, match="lambda"):
+        ibo.Optimizer([(0, 1)], acquisition="auto", ucb_lambda=-1.0)
 
 
 def test_augmented_ei_reaches_the_core():

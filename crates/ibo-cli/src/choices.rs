@@ -178,9 +178,11 @@ impl From<PriorMeanArg> for ibo_core::PriorMean {
 /// `--acquisition`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum AcquisitionArg {
+    /// Log-EI, and UCB at asks whose fit reads the values as noisy (the default).
+    Auto,
     /// Expected improvement (eq. 5).
     Ei,
-    /// Log of expected improvement (the default).
+    /// Log of expected improvement.
     LogEi,
     /// Probability of improvement (eq. 6).
     Pi,
@@ -189,17 +191,36 @@ pub enum AcquisitionArg {
 }
 
 impl AcquisitionArg {
-    /// The acquisition with margin `kappa` (EI, log-EI, PI) or weight `lambda` (UCB),
-    /// validated.
-    pub fn build(self, kappa: f64, lambda: f64) -> ibo_core::Result<Acquisition> {
-        let acquisition = match self {
-            Self::Ei => Acquisition::Ei { kappa },
-            Self::LogEi => Acquisition::LogEi { kappa },
-            Self::Pi => Acquisition::Pi { kappa },
-            Self::Ucb => Acquisition::Ucb { lambda },
+    /// The acquisition with margin `kappa` (EI, log-EI, PI) or weight `lambda` (UCB), and
+    /// the one for noisy fits (`OptimizerConfig::noisy_acquisition`: `auto`'s UCB with
+    /// weight `lambda`, none for a named acquisition), validated.
+    pub fn build(
+        self,
+        kappa: f64,
+        lambda: f64,
+    ) -> ibo_core::Result<(Acquisition, Option<Acquisition>)> {
+        let (acquisition, noisy) = match self {
+            Self::Auto => (Acquisition::LogEi { kappa }, Some(Acquisition::Ucb { lambda })),
+            Self::Ei => (Acquisition::Ei { kappa }, None),
+            Self::LogEi => (Acquisition::LogEi { kappa }, None),
+            Self::Pi => (Acquisition::Pi { kappa }, None),
+            Self::Ucb => (Acquisition::Ucb { lambda }, None),
         };
         acquisition.validate()?;
-        Ok(acquisition)
+        if let Some(noisy) = noisy {
+            noisy.validate()?;
+        }
+        Ok((acquisition, noisy))
+    }
+
+    /// Whether `--kappa` (the margin of EI, log-EI and PI) means something here.
+    pub fn takes_kappa(self) -> bool {
+        self != Self::Ucb
+    }
+
+    /// Whether `--lambda` (the weight of UCB) means something here.
+    pub fn takes_lambda(self) -> bool {
+        matches!(self, Self::Ucb | Self::Auto)
     }
 }
 
@@ -394,7 +415,14 @@ mod tests {
         assert_eq!(log_ei.get_name(), "log-ei");
         assert_eq!(
             AcquisitionArg::LogEi.build(0.0, 2.0).unwrap(),
-            Acquisition::from_name("log-ei", 0.0, 2.0).unwrap()
+            (Acquisition::from_name("log-ei", 0.0, 2.0).unwrap(), None)
+        );
+        // `auto` is the library's default pair.
+        let defaults =
+            ibo_core::OptimizerConfig::new(ibo_core::Space::from_bounds(&[(0.0, 1.0)]).unwrap());
+        assert_eq!(
+            AcquisitionArg::Auto.build(0.0, ibo_core::DEFAULT_UCB_LAMBDA).unwrap(),
+            (defaults.acquisition, defaults.noisy_acquisition)
         );
     }
 }

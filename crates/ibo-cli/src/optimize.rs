@@ -76,7 +76,7 @@ pub struct OptimizeArgs {
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Acquisition function.
-    #[arg(long, default_value = "log-ei", value_parser = Choice::<AcquisitionArg>::new("acquisition function"))]
+    #[arg(long, default_value = "auto", value_parser = Choice::<AcquisitionArg>::new("acquisition function"))]
     pub acquisition: AcquisitionArg,
     /// Margin kappa of EI, log-EI and PI (eqs. 5-6), >= 0 (default 0).
     #[arg(long, allow_negative_numbers = true)]
@@ -212,27 +212,26 @@ impl DmArgs {
     }
 }
 
-/// The acquisition with its parameter. `--kappa` with UCB and `--lambda` with the others are
-/// refused: the value would be dropped silently.
-fn acquisition(args: &OptimizeArgs) -> Result<Acquisition> {
-    let ucb = args.acquisition == AcquisitionArg::Ucb;
-    if ucb && args.kappa.is_some() {
+/// The acquisition with its parameter, and the one for noisy fits. `--kappa` with UCB and
+/// `--lambda` with EI, log-EI or PI are refused: the value would be dropped silently.
+fn acquisition(args: &OptimizeArgs) -> Result<(Acquisition, Option<Acquisition>)> {
+    let choice = args.acquisition;
+    if !choice.takes_kappa() && args.kappa.is_some() {
         bail!("--kappa is the margin of EI, log-EI and PI; --acquisition ucb takes --lambda");
     }
-    if !ucb && args.lambda.is_some() {
+    if !choice.takes_lambda() && args.lambda.is_some() {
         bail!(
-            "--lambda is the weight of --acquisition ucb; {} takes the margin --kappa instead",
-            args.acquisition
-                .to_possible_value()
-                .map(|v| v.get_name().to_string())
-                .unwrap_or_default()
+            "--lambda is the weight of UCB (--acquisition ucb, or auto's noisy asks); {} takes \
+             the margin --kappa instead",
+            choice.to_possible_value().map(|v| v.get_name().to_string()).unwrap_or_default()
         );
     }
-    let acquisition = args
-        .acquisition
-        .build(args.kappa.unwrap_or(0.0), args.lambda.unwrap_or(2.0))
-        .context(if ucb { "--lambda" } else { "--kappa" })?;
-    Ok(acquisition)
+    let kappa = args.kappa.unwrap_or(0.0);
+    let lambda = args.lambda.unwrap_or(ibo_core::DEFAULT_UCB_LAMBDA);
+    let built = choice.build(kappa, lambda);
+    let bad_kappa = (Acquisition::LogEi { kappa }).validate().is_err();
+    let flag = if bad_kappa { "--kappa" } else { "--lambda" };
+    built.context(flag)
 }
 
 /// A setting's error in the CLI's words: a setting that `ibo optimize` has a flag for is named
@@ -457,7 +456,7 @@ fn setup(args: &OptimizeArgs) -> Result<Setup> {
     config.output_warping = args.output_warping.into();
     config.fit.prior_mean = args.prior_mean.into();
     config.augmented_ei = args.augmented_ei;
-    config.acquisition = acquisition(args)?;
+    (config.acquisition, config.noisy_acquisition) = acquisition(args)?;
     config.initial_points = args.init;
     config.candidates = args.candidates;
     config.polish_starts = args.polish_starts;

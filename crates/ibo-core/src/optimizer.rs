@@ -79,6 +79,24 @@ pub struct OptimizerConfig {
     pub kernel_alternatives: Vec<Kernel>,
     /// The acquisition function.
     pub acquisition: Acquisition,
+    /// The acquisition used instead of `acquisition` at an ask whose fit gives the noise more
+    /// than [`NOISY_FIT_RATIO`] of the signal variance (a noisy objective, or one the model
+    /// reads as noisy). EI's improvement is measured against an incumbent, and on noisy
+    /// values the incumbent and the improvement over it are themselves estimates; UCB needs
+    /// no incumbent (Srinivas, Krause, Kakade and Seeger 2010 bound its regret with noisy
+    /// observations). The default is UCB with `lambda = 2`. On the peer suite, log-EI at
+    /// every ask had 1.156 times the median regret of this default (geometric mean over the 12
+    /// noisy cells, 30 seeds: `tools/peers/ab.py --kwargs '{"acquisition": "log-ei"}'`),
+    /// 2.17 / 1.96 / 1.22 on Hartmann-6 with 5 % noise, and 0.972 over the 54 noiseless cells,
+    /// where one cell decides that figure: on Shekel-10 at 100 evaluations 16 of 30 seeds
+    /// against 15 find the best basin, and the median falls on either side (0.07); without it
+    /// 1.021. `None`: `acquisition` at every ask,
+    /// as in states saved before this setting, an explicitly chosen acquisition in the front
+    /// ends, the paper's conditions and an interactive session's PEI (eq. 13 is EI over the
+    /// proposal's candidates; `SessionConfig::new` clears this). With `augmented_ei`, which is itself a treatment of noise,
+    /// `acquisition` is used at every ask too.
+    #[serde(default)]
+    pub noisy_acquisition: Option<Acquisition>,
     /// Quasi-random design points before the GP takes over (observations told without asking
     /// count toward it).
     pub initial_points: usize,
@@ -177,6 +195,7 @@ impl OptimizerConfig {
             kernel: Kernel::Matern32,
             kernel_alternatives: vec![Kernel::Matern52],
             acquisition: Acquisition::default(),
+            noisy_acquisition: Some(Acquisition::Ucb { lambda: DEFAULT_UCB_LAMBDA }),
             initial_points: 10,
             candidates: 1024,
             local_candidates: 256,
@@ -195,6 +214,9 @@ impl OptimizerConfig {
     /// Checks every setting; [`Optimizer::new`] calls it.
     pub fn validate(&self) -> Result<()> {
         self.acquisition.validate()?;
+        if let Some(noisy) = &self.noisy_acquisition {
+            noisy.validate().map_err(|e| invalid("noisy_acquisition", e.to_string()))?;
+        }
         if self.augmented_ei
             && matches!(self.acquisition, Acquisition::Pi { .. } | Acquisition::Ucb { .. })
         {
@@ -470,6 +492,31 @@ impl Optimizer {
     /// The hyperparameters of the last fit (standardized units), if any.
     pub fn hyperparameters(&self) -> Option<&Hyperparameters> {
         self.hyperparameters.as_ref()
+    }
+
+    /// The acquisition that an ask at the last fit's hyperparameters maximizes:
+    /// [`OptimizerConfig::noisy_acquisition`] if the fit reads the values as noisy, else
+    /// [`OptimizerConfig::acquisition`] (also before the first fit). The next ask refits, so
+    /// it may choose the other one.
+    pub fn current_acquisition(&self) -> Acquisition {
+        match &self.hyperparameters {
+            Some(h) => self.acquisition_at(h),
+            None => self.config.acquisition,
+        }
+    }
+
+    /// The acquisition for a model with hyperparameters `h` (see
+    /// [`OptimizerConfig::noisy_acquisition`]).
+    fn acquisition_at(&self, h: &Hyperparameters) -> Acquisition {
+        match self.config.noisy_acquisition {
+            Some(noisy)
+                if !self.config.augmented_ei
+                    && h.noise_variance > NOISY_FIT_RATIO * h.signal_variance =>
+            {
+                noisy
+            }
+            _ => self.config.acquisition,
+        }
     }
 
     /// The Yeo-Johnson power that the told values are warped with now (refitted at every tell,
@@ -847,7 +894,7 @@ impl Optimizer {
         rng: &mut Rng,
     ) -> Vec<f64> {
         let dim = self.config.space.dim();
-        let acquisition = self.config.acquisition.for_polishing();
+        let acquisition = self.acquisition_at(model.gp.hyperparameters()).for_polishing();
         // The incumbent f(x*) of eqs. 5-6: the best posterior mean at an observed point. With
         // noiseless observations that is the best observed (standardized) value; with noise it
         // is not one lucky draw.
@@ -1024,6 +1071,20 @@ const EXPLORE_FALLBACKS: usize = 64;
 /// its magnitude, whatever the range) or rounded to 6 decimals in a range of at least 0.5; at
 /// 1e-9, such a point stayed pending and every later ask kept away from the best region.
 pub const PENDING_TOLERANCE: f64 = 1e-6;
+
+/// The fitted noise variance, as a fraction of the fitted signal variance, above which an ask
+/// uses [`OptimizerConfig::noisy_acquisition`]. After 60 evaluations of the peer suite
+/// (`tools/peers`, 5 seeds), the fits of the noiseless functions lie below 1e-3 except on
+/// Ackley-10 (up to 1) and Zakharov-20 (1.1e-3), and those of the noisy variants (1 to 5 % of
+/// the range) between 1.7e-3 and 0.8. 0.01 is a first guess between the two, not tuned: in a
+/// script that switched by the previous ask's fit (30 seeds, default against log-EI at every
+/// ask), 0.003, 0.01 and 0.03 gave geometric means of the median-regret ratios of 0.82, 0.79
+/// and 0.80 over the noisy cells and 0.99 over the noiseless ones each.
+pub const NOISY_FIT_RATIO: f64 = 0.01;
+
+/// The weight of UCB where none is given: the default of the front ends' `lambda` and of
+/// [`OptimizerConfig::noisy_acquisition`].
+pub const DEFAULT_UCB_LAMBDA: f64 = 2.0;
 
 /// Two points closer than this in every unit-cube coordinate are the same observation.
 pub const DUPLICATE_TOLERANCE: f64 = 1e-9;

@@ -655,6 +655,7 @@ fn augmented_ei_spreads_asks_under_noise() {
     let crowded = |augmented: bool, seed: u64| {
         let mut c = OptimizerConfig::new(space.clone());
         c.augmented_ei = augmented;
+        c.noisy_acquisition = None; // plain log-EI at every ask, against augmented
         c.seed = seed;
         let mut opt = Optimizer::new(c).unwrap();
         let mut noise = ibo_core::Rng::seed_from_u64(seed + 100);
@@ -676,4 +677,77 @@ fn augmented_ei_spreads_asks_under_noise() {
     let augmented: usize = (0..4).map(|seed| crowded(true, seed)).sum();
     // Measured: 26 against 47 of 120 asks.
     assert!(augmented * 3 <= plain * 2, "asks next to earlier ones: {augmented} against {plain}");
+}
+
+/// `noisy_acquisition` (UCB by default) replaces log-EI exactly at the asks whose fit gives
+/// the noise more than `NOISY_FIT_RATIO` of the signal variance: on the same told values and
+/// seed, the default asks what a UCB-only optimizer asks when the values are noisy and what a
+/// log-EI-only one asks when they are not. States saved before the setting, an explicit
+/// `None` and `augmented_ei` keep log-EI.
+#[test]
+fn noisy_fits_ask_by_ucb_and_noiseless_ones_by_log_ei() {
+    use ibo_core::{Acquisition, NOISY_FIT_RATIO};
+    let space = Space::from_bounds(&[(0.0, 1.0), (0.0, 1.0)]).unwrap();
+    let f = |x: &[f64]| -((x[0] - 0.3).powi(2) + (x[1] - 0.6).powi(2));
+    let told = |sd: f64| {
+        let mut noise = ibo_core::Rng::seed_from_u64(5);
+        let mut points = ibo_core::Rng::seed_from_u64(6);
+        (0..30)
+            .map(|_| {
+                let x = vec![points.uniform(), points.uniform()];
+                let y = f(&x) + sd * noise.normal();
+                (x, y)
+            })
+            .collect::<Vec<_>>()
+    };
+    let ask = |config: OptimizerConfig, data: &[(Vec<f64>, f64)]| {
+        let mut opt = Optimizer::new(config).unwrap();
+        for (x, y) in data {
+            opt.tell(x, *y).unwrap();
+        }
+        let x = opt.ask().unwrap();
+        let h = opt.hyperparameters().unwrap().clone();
+        (x, h.noise_variance / h.signal_variance, opt.current_acquisition())
+    };
+    let default = OptimizerConfig::new(space.clone());
+    let ucb = Acquisition::Ucb { lambda: 2.0 };
+    assert_eq!(default.noisy_acquisition, Some(ucb));
+    let only = |acquisition: Acquisition| {
+        let mut c = default.clone();
+        (c.acquisition, c.noisy_acquisition) = (acquisition, None);
+        c
+    };
+    let log_ei = default.acquisition;
+
+    let noisy = told(0.05);
+    let (x, ratio, used) = ask(default.clone(), &noisy);
+    assert!(ratio > NOISY_FIT_RATIO, "noise / signal variance {ratio}");
+    assert_eq!(used, ucb);
+    assert_eq!(x, ask(only(ucb), &noisy).0);
+    assert_ne!(x, ask(only(log_ei), &noisy).0);
+    let mut augmented = default.clone();
+    augmented.augmented_ei = true;
+    assert_eq!(ask(augmented, &noisy).2, log_ei);
+
+    let clean = told(0.0);
+    let (x, ratio, used) = ask(default.clone(), &clean);
+    assert!(ratio < NOISY_FIT_RATIO, "noise / signal variance {ratio}");
+    assert_eq!(used, log_ei);
+    assert_eq!(x, ask(only(log_ei), &clean).0);
+
+    // A state saved before the setting asks by log-EI on the noisy values.
+    let mut opt = Optimizer::new(default.clone()).unwrap();
+    for (x, y) in &noisy {
+        opt.tell(x, *y).unwrap();
+    }
+    let mut saved = serde_json::to_value(&opt).unwrap();
+    saved["config"].as_object_mut().unwrap().remove("noisy_acquisition");
+    let mut old: Optimizer = serde_json::from_value(saved).unwrap();
+    assert_eq!(old.config().noisy_acquisition, None);
+    assert_eq!(old.ask().unwrap(), ask(only(log_ei), &noisy).0);
+
+    let mut bad = default;
+    bad.noisy_acquisition = Some(Acquisition::Ucb { lambda: -1.0 });
+    let err = Optimizer::new(bad).unwrap_err().to_string();
+    assert!(err.contains("noisy_acquisition"), "{err}");
 }

@@ -326,6 +326,8 @@ pub fn optimizer_config(
         Condition::Baseline(Baseline::Ucb) => Acquisition::Ucb { lambda: experiment.ucb_lambda() },
         _ => Acquisition::Ei { kappa: 0.0 },
     };
+    // The paper's acquisition at every ask, noisy returns or not.
+    config.noisy_acquisition = None;
     config.polish_starts = 0;
     config.local_candidates = 0;
     // The paper's GP: one lengthscale, Matern 3/2, plain marginal likelihood.

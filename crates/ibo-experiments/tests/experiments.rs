@@ -573,6 +573,10 @@ fn paper_conditions_keep_their_gp_and_the_strong_baseline_follows_the_library() 
             assert_eq!(c.fit, library.fit);
             assert_eq!(c.kernel_alternatives, library.kernel_alternatives);
             assert_eq!(c.output_warping, library.output_warping);
+            assert_eq!(
+                (c.acquisition, c.noisy_acquisition),
+                (library.acquisition, library.noisy_acquisition)
+            );
         } else {
             assert_eq!(c.kernel, ibo_core::Kernel::Matern32, "{condition:?}");
             assert!(c.kernel_alternatives.is_empty());
@@ -583,8 +587,11 @@ fn paper_conditions_keep_their_gp_and_the_strong_baseline_follows_the_library() 
             // The paper's GP standardizes the returns and warps nothing.
             assert_eq!(c.output_warping, ibo_core::OutputWarping::None, "{condition:?}");
             assert_eq!(c.fit.prior_mean, ibo_core::PriorMean::Zero, "{condition:?}");
+            // The paper's acquisition at every ask, however noisy the returns.
+            assert_eq!(c.noisy_acquisition, None, "{condition:?}");
         }
     }
+    assert!(ibo_core::OptimizerConfig::new(space.clone()).noisy_acquisition.is_some());
     assert_ne!(FitOptions::default().noise_variance_bounds, PAPER_NOISE_VARIANCE_BOUNDS);
     assert_ne!(
         ibo_core::OptimizerConfig::new(space.clone()).output_warping,

@@ -239,8 +239,13 @@ pub struct SessionConfig {
 
 impl SessionConfig {
     /// `optimizer`, `mode` and `metric` with the default proposal ([`ProposalConfig::default`])
-    /// and candidates from it.
-    pub fn new(optimizer: OptimizerConfig, mode: Mode, metric: MetricConfig) -> Self {
+    /// and candidates from it. In an interactive mode the optimizer's `noisy_acquisition` is
+    /// cleared: PEI stays EI (or the acquisition configured) at every ask.
+    pub fn new(mut optimizer: OptimizerConfig, mode: Mode, metric: MetricConfig) -> Self {
+        if mode.is_interactive() {
+            // PEI is EI over the proposal's candidates (eq. 13), whatever the noise.
+            optimizer.noisy_acquisition = None;
+        }
         Self {
             optimizer,
             mode,
@@ -865,6 +870,25 @@ mod tests {
         optimizer.polish_starts = 0;
         optimizer.seed = 7;
         SessionConfig::new(optimizer, mode, metric)
+    }
+
+    /// PEI is EI over the proposal's candidates (eq. 13): an interactive session's config
+    /// drops the library's noisy-fit UCB; the baseline mode keeps the optimizer as configured.
+    #[test]
+    fn interactive_modes_ask_by_their_own_acquisition_whatever_the_noise() {
+        assert!(OptimizerConfig::new(space()).noisy_acquisition.is_some());
+        for mode in [Mode::Preference, Mode::Shaping, Mode::Mixture] {
+            let c =
+                SessionConfig::new(OptimizerConfig::new(space()), mode, MetricConfig::regular());
+            assert_eq!(c.optimizer.noisy_acquisition, None, "{mode}");
+            let session = InteractiveOptimizer::new(c).unwrap();
+            assert_eq!(session.optimizer().config().noisy_acquisition, None, "{mode}");
+        }
+        let baseline = InteractiveOptimizer::new(SessionConfig::library_default(
+            OptimizerConfig::new(space()),
+        ))
+        .unwrap();
+        assert!(baseline.optimizer().config().noisy_acquisition.is_some());
     }
 
     fn dm() -> SimulatedDecisionMaker {

@@ -3,7 +3,9 @@
 use crate::convert::{self, array1, array2, number, point};
 use crate::errors;
 use crate::shared::{Held, Shared, Wait};
-use ibo_core::{Acquisition, Direction, Kernel, Optimizer, OptimizerConfig, Space};
+use ibo_core::{
+    Acquisition, Direction, Kernel, Optimizer, OptimizerConfig, Space, DEFAULT_UCB_LAMBDA,
+};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -12,16 +14,34 @@ pub fn direction(text: &str) -> PyResult<Direction> {
     text.trim().to_ascii_lowercase().parse::<Direction>().map_err(errors::core)
 }
 
-/// The acquisition `name` with its parameter. A parameter of the other kind (`ucb_lambda` with
-/// EI, `kappa` with UCB) is refused: it would be dropped silently. The defaults are a margin of
-/// 0 and a UCB weight of 2.
+/// The acquisition `name` with its parameter, and the one for noisy fits
+/// (`OptimizerConfig::noisy_acquisition`): `"auto"` is log-EI with UCB for noisy fits, a named
+/// acquisition is used at every ask. A parameter that would be dropped silently (`ucb_lambda`
+/// with EI, log-EI or PI, `kappa` with UCB) is refused. The defaults are a margin of 0 and a
+/// UCB weight of 2.
 fn acquisition_of(
     name: &str,
     kappa: Option<f64>,
     ucb_lambda: Option<f64>,
-) -> PyResult<Acquisition> {
-    let acquisition = Acquisition::from_name(name, kappa.unwrap_or(0.0), ucb_lambda.unwrap_or(2.0))
-        .map_err(errors::core)?;
+) -> PyResult<(Acquisition, Option<Acquisition>)> {
+    let (margin, weight) = (kappa.unwrap_or(0.0), ucb_lambda.unwrap_or(DEFAULT_UCB_LAMBDA));
+    if name.trim().eq_ignore_ascii_case("auto") {
+        let acquisition = Acquisition::LogEi { kappa: margin };
+        acquisition.validate().map_err(errors::core)?;
+        let noisy = Acquisition::Ucb { lambda: weight };
+        noisy.validate().map_err(errors::core)?;
+        return Ok((acquisition, Some(noisy)));
+    }
+    let acquisition = Acquisition::from_name(name, margin, weight).map_err(|e| match e {
+        ibo_core::Error::Unknown { kind, name, allowed } => {
+            errors::core(ibo_core::Error::Unknown {
+                kind,
+                name,
+                allowed: format!("auto, {allowed}"),
+            })
+        }
+        other => errors::core(other),
+    })?;
     let ucb = matches!(acquisition, Acquisition::Ucb { .. });
     if ucb && kappa.is_some() {
         return Err(pyo3::exceptions::PyValueError::new_err(
@@ -32,10 +52,10 @@ fn acquisition_of(
     if !ucb && ucb_lambda.is_some() {
         return Err(pyo3::exceptions::PyValueError::new_err(format!(
             "ucb_lambda is the weight of acquisition=\"ucb\"; {name:?} uses the margin kappa \
-             instead (drop ucb_lambda, or pass acquisition=\"ucb\")"
+             instead (drop ucb_lambda, or pass acquisition=\"ucb\" or \"auto\")"
         )));
     }
-    Ok(acquisition)
+    Ok((acquisition, None))
 }
 
 /// The optimizer settings that `Optimizer` and `InteractiveSession` share, read from keyword
@@ -74,7 +94,8 @@ pub fn config(
         })?;
         config.kernel_alternatives.clear();
     }
-    config.acquisition = acquisition_of(acquisition, kappa, ucb_lambda)?;
+    (config.acquisition, config.noisy_acquisition) =
+        acquisition_of(acquisition, kappa, ucb_lambda)?;
     config.initial_points = initial_points;
     config.candidates = candidates;
     config.local_candidates = local_candidates;
@@ -112,9 +133,11 @@ pub fn config(
 /// likelihood, with every other ask chosen under the zero mean instead), `"constant"`, or
 /// `"zero"` (the paper's: zero on the standardized returns, about their average). With a fitted
 /// constant, `predict` and `recommend` use it; `prior_mean_value` gives the mean in your units.
-/// The `acquisition` is `"log-ei"` (default), `"ei"`, `"pi"` or
-/// `"ucb"`, with margin `kappa` (EI, log-EI, PI; default 0) or weight `ucb_lambda` (UCB;
-/// default 2); the parameter of the other kind is refused. With `augmented_ei=True`, for
+/// The `acquisition` is `"auto"` (the default: log-EI, and UCB at an ask whose fit gives the
+/// noise more than 1 % of the signal variance, where an incumbent to improve on is itself
+/// uncertain), `"log-ei"`, `"ei"`, `"pi"` or `"ucb"` (used at every ask), with margin `kappa`
+/// (EI, log-EI, PI, auto's log-EI; default 0) or weight `ucb_lambda` (UCB, auto's UCB; default
+/// 2); a parameter that would be dropped is refused. With `augmented_ei=True`, for
 /// noisy returns, EI and log-EI are weighted by how much one more sample at a point would
 /// tell given the fitted noise (Huang et al. 2006's augmented EI), so the asks stop crowding
 /// the best point; with the noise fitted at its floor it is plain EI. The first
@@ -174,7 +197,7 @@ impl PyOptimizer {
 impl PyOptimizer {
     #[new]
     #[pyo3(signature = (
-        bounds, *, names=None, direction="maximize", kernel="auto", acquisition="log-ei",
+        bounds, *, names=None, direction="maximize", kernel="auto", acquisition="auto",
         kappa=None, ucb_lambda=None, initial_points=10, candidates=1024, local_candidates=256,
         polish_starts=4, polish_iterations=20, lengthscale_prior=false, lengthscales="ard",
         lengthscale_spread=0.5, pending_fantasy="believer", output_warping="yeo-johnson",
