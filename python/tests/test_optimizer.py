@@ -364,6 +364,10 @@ def test_the_parameter_of_another_acquisition_is_refused():
         ibo.Optimizer([(0, 1)], acquisition="thompson")
     with pytest.raises(ValueError, match="lambda"):
         ibo.Optimizer([(0, 1)], acquisition="auto", ucb_lambda=-1.0)
+    # augmented_ei turns auto's UCB off: its weight would be dropped.
+    with pytest.raises(ValueError, match="which augmented_ei=True turns off"):
+        ibo.Optimizer([(0, 1)], augmented_ei=True, ucb_lambda=3.0)
+    assert ibo.Optimizer([(0, 1)], augmented_ei=True).config["augmented_ei"] is True
 
 
 def test_augmented_ei_reaches_the_core():

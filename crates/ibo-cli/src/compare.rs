@@ -7,7 +7,8 @@
 //! All conditions but the last use the paper's sampling scheme, so that only the interaction
 //! differs: EI (`kappa = 0`) maximized over candidates drawn from the PEI proposal (the prior
 //! proposal, near-uniform, for the baseline), no gradient polishing. The last row is the
-//! library's default optimizer (log-EI over Kronecker candidates, polished by L-BFGS), for
+//! library's default optimizer (log-EI, UCB at the asks whose fit reads the values as noisy,
+//! over Kronecker candidates, polished by L-BFGS), for
 //! reference. Run `r` uses the runner's seeds for `(--seed, r)`.
 
 use crate::progress::Progress;
@@ -64,7 +65,7 @@ fn label(condition: &Condition) -> String {
     match condition {
         Condition::Baseline(b) => format!("baseline {}", b.name().to_uppercase()),
         Condition::Interactive { mode, metric, .. } => format!("{mode} / {}", metric.name()),
-        Condition::Strong => "baseline log-EI+polish (default)".into(),
+        Condition::Strong => "log-EI/UCB+polish (default)".into(),
         Condition::InFlight { q, of } => format!("{}, {q} in flight", label(of)),
     }
 }

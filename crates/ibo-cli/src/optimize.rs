@@ -75,13 +75,15 @@ pub struct OptimizeArgs {
     /// Seed of the optimizer, the metric's stream and the episodes' start states.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Acquisition function.
+    /// Acquisition function: auto is log-EI, and UCB (weight --lambda) at the asks whose fit
+    /// reads the returns as noisy; a named one is used at every ask. The interactive modes and
+    /// --augmented-ei keep log-EI at every ask.
     #[arg(long, default_value = "auto", value_parser = Choice::<AcquisitionArg>::new("acquisition function"))]
     pub acquisition: AcquisitionArg,
-    /// Margin kappa of EI, log-EI and PI (eqs. 5-6), >= 0 (default 0).
+    /// Margin kappa of EI, log-EI and PI (eqs. 5-6; auto's log-EI), >= 0 (default 0).
     #[arg(long, allow_negative_numbers = true)]
     pub kappa: Option<f64>,
-    /// Weight lambda of UCB (eq. 7), >= 0 (default 2).
+    /// Weight lambda of UCB (eq. 7; auto's UCB at noisy fits), >= 0 (default 2).
     #[arg(long, allow_negative_numbers = true)]
     pub lambda: Option<f64>,
     /// Kernel of the GP.
@@ -102,7 +104,8 @@ pub struct OptimizeArgs {
     pub prior_mean: PriorMeanArg,
     /// For noisy returns: weight EI and log-EI by what one more sample at a point would tell
     /// given the fitted noise (augmented EI, Huang et al. 2006), so that asks stop crowding the
-    /// best point; plain EI while the fitted noise is at its floor.
+    /// best point; plain EI while the fitted noise is at its floor. With --acquisition auto it
+    /// replaces auto's UCB: log-EI at every ask.
     #[arg(long)]
     pub augmented_ei: bool,
     /// Candidates per ask.
@@ -218,6 +221,21 @@ fn acquisition(args: &OptimizeArgs) -> Result<(Acquisition, Option<Acquisition>)
     let choice = args.acquisition;
     if !choice.takes_kappa() && args.kappa.is_some() {
         bail!("--kappa is the margin of EI, log-EI and PI; --acquisition ucb takes --lambda");
+    }
+    if choice == AcquisitionArg::Auto && args.lambda.is_some() {
+        let off = if Mode::from(args.mode).is_interactive() {
+            Some("an interactive --mode asks by log-EI (PEI) at every ask")
+        } else if args.augmented_ei {
+            Some("--augmented-ei asks by augmented log-EI at every ask")
+        } else {
+            None
+        };
+        if let Some(off) = off {
+            bail!(
+                "--lambda weighs auto's UCB, which is off here: {off}; drop --lambda, or choose \
+                 --acquisition ucb"
+            );
+        }
     }
     if !choice.takes_lambda() && args.lambda.is_some() {
         bail!(

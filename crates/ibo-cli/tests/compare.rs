@@ -40,7 +40,7 @@ fn prints_one_row_per_condition() {
             expected.push(format!("{mode} / {metric}"));
         }
     }
-    expected.push("baseline log-EI+polish (default)".into());
+    expected.push("log-EI/UCB+polish (default)".into());
     assert_eq!(labels, expected, "{text}");
     assert!(text.contains("t(0.975, 1)"), "{text}");
 }

@@ -207,13 +207,16 @@ fn interactive_settings_without_an_interactive_mode_are_refused() {
 }
 
 /// `--kappa` is EI's, log-EI's and PI's margin and `--lambda` UCB's weight: the other one was
-/// dropped silently, and is refused now.
+/// dropped silently, and is refused now. `auto` (the default) takes both, except `--lambda`
+/// where its UCB is off (an interactive mode, `--augmented-ei`).
 #[test]
 fn the_parameter_of_another_acquisition_is_refused() {
     let base = ["optimize", "--function", "branin", "--budget", "12", "--json"];
-    let refused: [(&[&str], &str); 2] = [
+    let refused: [(&[&str], &str); 4] = [
         (&["--acquisition", "ei", "--lambda", "3"], "ei takes the margin --kappa"),
         (&["--acquisition", "ucb", "--kappa", "0.1"], "--acquisition ucb takes --lambda"),
+        (&["--lambda", "3", "--mode", "mixture"], "an interactive --mode asks by log-EI"),
+        (&["--lambda", "3", "--augmented-ei"], "--augmented-ei asks by augmented log-EI"),
     ];
     for (extra, message) in refused {
         let output = ibo(&[&base[..], extra].concat());
@@ -221,7 +224,11 @@ fn the_parameter_of_another_acquisition_is_refused() {
         assert!(!output.status.success() && stderr.contains(message), "{extra:?}: {stderr}");
         assert!(output.stdout.is_empty(), "{extra:?} ran before failing");
     }
-    for extra in [&["--acquisition", "ucb", "--lambda", "3"][..], &["--kappa", "0.01"]] {
+    for extra in [
+        &["--acquisition", "ucb", "--lambda", "3"][..],
+        &["--kappa", "0.01"],
+        &["--lambda", "3", "--kappa", "0.01"],
+    ] {
         let output = ibo(&[&base[..], extra].concat());
         assert!(output.status.success(), "{extra:?}: {}", String::from_utf8_lossy(&output.stderr));
     }

@@ -77,7 +77,8 @@ pub struct OptimizerConfig {
     /// only (states saved before this setting load so).
     #[serde(default)]
     pub kernel_alternatives: Vec<Kernel>,
-    /// The acquisition function.
+    /// The acquisition function. Setting it leaves `noisy_acquisition` as it is: set that to
+    /// `None` too for this acquisition at every ask.
     pub acquisition: Acquisition,
     /// The acquisition used instead of `acquisition` at an ask whose fit gives the noise more
     /// than [`NOISY_FIT_RATIO`] of the signal variance (a noisy objective, or one the model
@@ -184,8 +185,8 @@ impl FromStr for PendingFantasy {
 }
 
 impl OptimizerConfig {
-    /// Defaults: maximize, Matern 3/2 or 5/2 (whichever fits better), log-EI, 10 initial
-    /// points, 1024 candidates plus 256 around the best observations, 4 polished for 20
+    /// Defaults: maximize, Matern 3/2 or 5/2 (whichever fits better), log-EI with UCB at the
+    /// asks whose fit reads the values as noisy, 10 initial points, 1024 candidates plus 256 around the best observations, 4 polished for 20
     /// iterations, refit at every ask up to 100 observations and then every 2 % of growth,
     /// pending points as believed, values warped by a fitted Yeo-Johnson transform, seed 0.
     pub fn new(space: Space) -> Self {

@@ -78,8 +78,8 @@ impl MetricName {
 pub enum Condition {
     /// A baseline without interaction, with the paper's sampling scheme.
     Baseline(Baseline),
-    /// The library's default optimizer: log-EI over quasi-random and local candidates,
-    /// polished by L-BFGS. Not in the paper; shows what a good optimizer alone reaches.
+    /// The library's default optimizer: log-EI (UCB at the asks whose fit reads the returns as
+    /// noisy) over quasi-random and local candidates, polished by L-BFGS. Not in the paper; shows what a good optimizer alone reaches.
     Strong,
     /// IBO: a mode under a metric, with the simulated decision maker.
     Interactive {
@@ -116,7 +116,7 @@ impl Condition {
     pub fn label(&self) -> String {
         match self {
             Self::Baseline(b) => format!("baseline {}", b.name().to_uppercase()),
-            Self::Strong => "log-EI + polishing (library default)".into(),
+            Self::Strong => "log-EI/UCB + polishing (library default)".into(),
             Self::Interactive { mode, metric, .. } => format!("{mode} / {} IM", metric.name()),
             Self::InFlight { q, of } => format!("{}, {q} in flight", of.label()),
         }

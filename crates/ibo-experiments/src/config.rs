@@ -25,7 +25,7 @@
 //! acquisitions = ["ei", "pi", "ucb"]  # each on the paper's sampling scheme
 //! pi_kappa = 0.01                   # PI margin, standardized units, >= 0
 //! ucb_lambda = 2.0                  # UCB weight, >= 0
-//! strong = true                     # add log-EI + local candidates + polishing
+//! strong = true                     # add the library default (log-EI/UCB, polishing)
 //!
 //! [interaction]                     # IBO conditions: every mode x every metric
 //! modes = ["preference", "shaping", "mixture"]

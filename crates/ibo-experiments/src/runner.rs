@@ -17,8 +17,8 @@
 //! conditions (the baselines in [`Mode::Baseline`], which never consults the metric) take EI,
 //! PI or UCB maximized over candidates drawn from the PEI proposal, no polishing and no local
 //! candidates. The strong baseline is the same loop with the optimizer's own candidates
-//! ([`SessionConfig::library_default`]: log-EI over quasi-random plus local candidates,
-//! polished by L-BFGS).
+//! ([`SessionConfig::library_default`]: log-EI, UCB at the asks whose fit reads the returns as
+//! noisy, over quasi-random plus local candidates, polished by L-BFGS).
 
 use crate::condition::{Baseline, Condition};
 use crate::config::DmKind;
@@ -319,7 +319,7 @@ pub fn optimizer_config(
     config.seed = seed;
     let condition = condition.base();
     if *condition == Condition::Strong {
-        return config; // the library defaults: log-EI, local candidates, polishing
+        return config; // the library defaults: log-EI/UCB, local candidates, polishing
     }
     config.acquisition = match condition {
         Condition::Baseline(Baseline::Pi) => Acquisition::Pi { kappa: experiment.pi_kappa() },

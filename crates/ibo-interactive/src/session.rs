@@ -449,6 +449,17 @@ impl InteractiveOptimizer {
                 ),
             ));
         }
+        if config.mode.is_interactive() && config.optimizer.noisy_acquisition.is_some() {
+            return Err(invalid(
+                "noisy_acquisition",
+                format!(
+                    "the {} mode asks by the optimizer's acquisition at every ask (PEI); the \
+                     noisy-fit acquisition is for the baseline mode only (SessionConfig::new \
+                     clears it)",
+                    config.mode
+                ),
+            ));
+        }
         let metric = config.metric.build()?;
         let optimizer = Optimizer::new(config.optimizer.clone())?;
         let proposal = Proposal::new(optimizer.space().dim(), config.proposal.clone())?;
@@ -881,8 +892,13 @@ mod tests {
             let c =
                 SessionConfig::new(OptimizerConfig::new(space()), mode, MetricConfig::regular());
             assert_eq!(c.optimizer.noisy_acquisition, None, "{mode}");
-            let session = InteractiveOptimizer::new(c).unwrap();
+            let session = InteractiveOptimizer::new(c.clone()).unwrap();
             assert_eq!(session.optimizer().config().noisy_acquisition, None, "{mode}");
+            // A config built by hand with the switch is refused, not run as something else.
+            let mut by_hand = c;
+            by_hand.optimizer.noisy_acquisition = OptimizerConfig::new(space()).noisy_acquisition;
+            let err = InteractiveOptimizer::new(by_hand).unwrap_err().to_string();
+            assert!(err.contains("noisy_acquisition") && err.contains("baseline"), "{err}");
         }
         let baseline = InteractiveOptimizer::new(SessionConfig::library_default(
             OptimizerConfig::new(space()),

@@ -107,6 +107,12 @@ pub fn config(
     config.pending_fantasy = pending_fantasy.parse().map_err(errors::core)?;
     config.output_warping = output_warping.parse().map_err(errors::core)?;
     config.fit.prior_mean = prior_mean.parse().map_err(errors::core)?;
+    if augmented_ei && config.noisy_acquisition.is_some() && ucb_lambda.is_some() {
+        return Err(pyo3::exceptions::PyValueError::new_err(
+            "ucb_lambda weighs acquisition=\"auto\"'s UCB, which augmented_ei=True turns off \
+             (augmented log-EI at every ask); drop ucb_lambda, or drop augmented_ei",
+        ));
+    }
     config.augmented_ei = augmented_ei;
     config.seed = seed;
     config.validate().map_err(errors::core)?;
@@ -140,7 +146,8 @@ pub fn config(
 /// 2); a parameter that would be dropped is refused. With `augmented_ei=True`, for
 /// noisy returns, EI and log-EI are weighted by how much one more sample at a point would
 /// tell given the fitted noise (Huang et al. 2006's augmented EI), so the asks stop crowding
-/// the best point; with the noise fitted at its floor it is plain EI. The first
+/// the best point; with the noise fitted at its floor it is plain EI. It replaces `"auto"`'s
+/// UCB: log-EI, augmented, at every ask (so `ucb_lambda` is refused with it). The first
 /// `initial_points` asks are a quasi-random design (with points pending, until told and pending
 /// points fill it). Everything is seeded by `seed`: the same
 /// seed and the same told values give the same points, in Python as in Rust.

@@ -159,7 +159,9 @@ fn step_object(py: Python<'_>, step: Step) -> PyResult<Py<PyAny>> {
 ///
 /// Give `bounds` (pairs, as for `Optimizer`, or a Task; with optional `names`, `direction`,
 /// default `"maximize"`, and `seed`) for the library's default optimizer, or a fresh
-/// `Optimizer` whose settings (names, direction and seed included) to use. `mode` is
+/// `Optimizer` whose settings (names, direction and seed included) to use; in the interactive
+/// modes its acquisition is used at every ask (PEI), so `acquisition="auto"`'s UCB for noisy
+/// fits (and its `ucb_lambda`) applies in the baseline mode only. `mode` is
 /// `"mixture"` (default), `"shaping"`, `"preference"` or `"baseline"` (never asks); `metric`
 /// says when the DM is asked (`Metric.regular(25)` by default), never during the initial design
 /// (the first `initial_points` episodes, 10 by default); `sigma_pref` is the variance of

@@ -67,7 +67,8 @@ pub(crate) fn markdown_report(analysis: &Analysis, panels: &[(String, String)]) 
          the PEI proposal (near-uniform until the DM updates it), EI (PI with kappa {}, UCB with \
          lambda {} for those baselines), no gradient polishing, no local candidates, {} \
          quasi-random initial points. The strong baseline is the library's default optimizer \
-         (log-EI over quasi-random plus local candidates, 4 starts polished by L-BFGS). {}\n",
+         (log-EI, and UCB at the asks whose fit reads the returns as noisy, over quasi-random \
+         plus local candidates, 4 starts polished by L-BFGS). {}\n",
         exp.candidates,
         exp.pi_kappa(),
         exp.ucb_lambda(),
