@@ -367,7 +367,33 @@ def test_the_parameter_of_another_acquisition_is_refused():
     # augmented_ei turns auto's UCB off: its weight would be dropped.
     with pytest.raises(ValueError, match="which augmented_ei=True turns off"):
         ibo.Optimizer([(0, 1)], augmented_ei=True, ucb_lambda=3.0)
-    assert ibo.Optimizer([(0, 1)], augmented_ei=True).config["augmented_ei"] is True
+    augmented = ibo.Optimizer([(0, 1)], augmented_ei=True).config
+    assert augmented["augmented_ei"] is True and augmented["noisy_acquisition"] is None
+
+
+def test_current_acquisition_follows_the_fitted_noise():
+    # Same told values, same seed: the default asks what UCB asks on noisy values and what
+    # log-EI asks on noiseless ones, and current_acquisition says which.
+    rng = np.random.default_rng(4)
+    X = rng.uniform(0, 1, size=(30, 2))
+    truth = -((X[:, 0] - 0.3) ** 2 + (X[:, 1] - 0.6) ** 2)
+
+    def asked(y, **kwargs):
+        opt = ibo.Optimizer([(0, 1), (0, 1)], seed=2, **kwargs)
+        assert opt.current_acquisition == opt.config["acquisition"]  # before the first fit
+        for x, v in zip(X, y):
+            opt.tell(x, float(v))
+        return opt.ask(), opt.current_acquisition, opt.hyperparameters
+
+    noisy = truth + 0.05 * rng.normal(size=30)
+    x, used, h = asked(noisy)
+    assert h["noise_variance"] > 0.01 * h["signal_variance"]
+    assert used == {"kind": "ucb", "lambda": 2.0}
+    np.testing.assert_array_equal(x, asked(noisy, acquisition="ucb")[0])
+    x, used, h = asked(truth)
+    assert h["noise_variance"] < 0.01 * h["signal_variance"]
+    assert used == {"kind": "log-ei", "kappa": 0.0}
+    np.testing.assert_array_equal(x, asked(truth, acquisition="log-ei")[0])
 
 
 def test_augmented_ei_reaches_the_core():

@@ -212,6 +212,14 @@ def test_an_optimizer_gives_its_settings():
     assert session.optimizer.config["kernel"] == "matern52"
     assert session.optimizer.config["initial_points"] == 4
     assert session.mode == "preference"
+    # PEI asks by its acquisition at every ask: auto's UCB for noisy fits is dropped, and a
+    # weight given for it is refused rather than lost; the baseline mode keeps it.
+    assert session.optimizer.config["noisy_acquisition"] is None
+    weighted = ibo.Optimizer([(0.0, 1.0)] * 3, ucb_lambda=3.0)
+    with pytest.raises(ValueError, match="which the mixture mode never uses"):
+        ibo.InteractiveSession(weighted, mode="mixture")
+    baseline = ibo.InteractiveSession(weighted, mode="baseline")
+    assert baseline.optimizer.config["noisy_acquisition"] == {"kind": "ucb", "lambda": 3.0}
 
 
 def test_episodes_in_flight_are_told_in_any_order():

@@ -224,17 +224,20 @@ fn acquisition(args: &OptimizeArgs) -> Result<(Acquisition, Option<Acquisition>)
     }
     if choice == AcquisitionArg::Auto && args.lambda.is_some() {
         let off = if Mode::from(args.mode).is_interactive() {
-            Some("an interactive --mode asks by log-EI (PEI) at every ask")
+            Some((
+                "an interactive --mode asks by log-EI (PEI) at every ask",
+                "drop --lambda, or choose --acquisition ucb",
+            ))
         } else if args.augmented_ei {
-            Some("--augmented-ei asks by augmented log-EI at every ask")
+            Some((
+                "--augmented-ei asks by augmented log-EI at every ask",
+                "drop --lambda, or drop --augmented-ei",
+            ))
         } else {
             None
         };
-        if let Some(off) = off {
-            bail!(
-                "--lambda weighs auto's UCB, which is off here: {off}; drop --lambda, or choose \
-                 --acquisition ucb"
-            );
+        if let Some((off, instead)) = off {
+            bail!("--lambda weighs auto's UCB, which is off here: {off}; {instead}");
         }
     }
     if !choice.takes_lambda() && args.lambda.is_some() {
@@ -474,6 +477,10 @@ fn setup(args: &OptimizeArgs) -> Result<Setup> {
     config.output_warping = args.output_warping.into();
     config.fit.prior_mean = args.prior_mean.into();
     config.augmented_ei = args.augmented_ei;
+    if config.augmented_ei {
+        // Augmented log-EI at every ask: the config says so (see noisy_acquisition).
+        config.noisy_acquisition = None;
+    }
     (config.acquisition, config.noisy_acquisition) = acquisition(args)?;
     config.initial_points = args.init;
     config.candidates = args.candidates;

@@ -216,7 +216,7 @@ fn the_parameter_of_another_acquisition_is_refused() {
         (&["--acquisition", "ei", "--lambda", "3"], "ei takes the margin --kappa"),
         (&["--acquisition", "ucb", "--kappa", "0.1"], "--acquisition ucb takes --lambda"),
         (&["--lambda", "3", "--mode", "mixture"], "an interactive --mode asks by log-EI"),
-        (&["--lambda", "3", "--augmented-ei"], "--augmented-ei asks by augmented log-EI"),
+        (&["--lambda", "3", "--augmented-ei"], "drop --lambda, or drop --augmented-ei"),
     ];
     for (extra, message) in refused {
         let output = ibo(&[&base[..], extra].concat());

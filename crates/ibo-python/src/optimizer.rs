@@ -114,6 +114,10 @@ pub fn config(
         ));
     }
     config.augmented_ei = augmented_ei;
+    if augmented_ei {
+        // Augmented log-EI at every ask: the config says so (see noisy_acquisition).
+        config.noisy_acquisition = None;
+    }
     config.seed = seed;
     config.validate().map_err(errors::core)?;
     Ok(config)
@@ -421,6 +425,17 @@ impl PyOptimizer {
         dict.set_item("signal_variance", h.signal_variance)?;
         dict.set_item("noise_variance", h.noise_variance)?;
         Ok(Some(dict))
+    }
+
+    /// The acquisition that the last fit chooses, as in `config`: `config["noisy_acquisition"]`
+    /// if the fit gives the noise more than 1 % of the signal variance, else
+    /// `config["acquisition"]` (also before the first fit). Read right after an ask, it is the
+    /// one that ask maximized; the next ask refits and may choose the other.
+    #[getter]
+    fn current_acquisition<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let acquisition = self.lock(py)?.current_acquisition();
+        let text = serde_json::to_string(&acquisition).expect("an acquisition serializes");
+        py.import("json")?.call_method1("loads", (text,))
     }
 
     /// The posterior mean and standard deviation of the objective (your units and sign) at

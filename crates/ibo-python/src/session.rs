@@ -239,6 +239,17 @@ impl PyInteractiveSession {
             }
         };
         let mode = mode.parse::<Mode>().map_err(errors::session)?;
+        let default_noisy = OptimizerConfig::new(optimizer.space.clone()).noisy_acquisition;
+        if mode.is_interactive()
+            && optimizer.noisy_acquisition.is_some()
+            && optimizer.noisy_acquisition != default_noisy
+        {
+            return Err(PyValueError::new_err(format!(
+                "the Optimizer's ucb_lambda weighs acquisition=\"auto\"'s UCB for noisy fits, \
+                 which the {mode} mode never uses (PEI asks by log-EI at every ask); drop \
+                 ucb_lambda, or use mode=\"baseline\""
+            )));
+        }
         let metric = match metric {
             Some(metric) => to_metric(metric)?,
             None => Default::default(),
