@@ -91,11 +91,11 @@ pub struct OptimizerConfig {
     /// 2.17 / 1.96 / 1.22 on Hartmann-6 with 5 % noise, and 0.972 over the 54 noiseless cells,
     /// where one cell decides that figure: on Shekel-10 at 100 evaluations 16 of 30 seeds
     /// against 15 find the best basin, and the median falls on either side (0.07); without it
-    /// 1.021. `None`: `acquisition` at every ask,
-    /// as in states saved before this setting, an explicitly chosen acquisition in the front
-    /// ends, the paper's conditions and an interactive session's PEI (eq. 13 is EI over the
-    /// proposal's candidates; `SessionConfig::new` clears this). With `augmented_ei`, which is itself a treatment of noise,
-    /// `acquisition` is used at every ask too.
+    /// 1.021. `None`: `acquisition` at every ask, as in states saved before this setting, an
+    /// explicitly chosen acquisition in the front ends, the paper's conditions and an
+    /// interactive session's PEI (eq. 13 is EI over the proposal's candidates;
+    /// `SessionConfig::new` clears this). With `augmented_ei`, which is itself a treatment of
+    /// noise, `acquisition` is used at every ask too (the front ends then set this to `None`).
     #[serde(default)]
     pub noisy_acquisition: Option<Acquisition>,
     /// Quasi-random design points before the GP takes over (observations told without asking
@@ -186,9 +186,10 @@ impl FromStr for PendingFantasy {
 
 impl OptimizerConfig {
     /// Defaults: maximize, Matern 3/2 or 5/2 (whichever fits better), log-EI with UCB at the
-    /// asks whose fit reads the values as noisy, 10 initial points, 1024 candidates plus 256 around the best observations, 4 polished for 20
-    /// iterations, refit at every ask up to 100 observations and then every 2 % of growth,
-    /// pending points as believed, values warped by a fitted Yeo-Johnson transform, seed 0.
+    /// asks whose fit reads the values as noisy, 10 initial points, 1024 candidates plus 256
+    /// around the best observations, 4 polished for 20 iterations, refit at every ask up to 100
+    /// observations and then every 2 % of growth, pending points as believed, values warped by
+    /// a fitted Yeo-Johnson transform, seed 0.
     pub fn new(space: Space) -> Self {
         Self {
             space,

@@ -79,7 +79,8 @@ pub enum Condition {
     /// A baseline without interaction, with the paper's sampling scheme.
     Baseline(Baseline),
     /// The library's default optimizer: log-EI (UCB at the asks whose fit reads the returns as
-    /// noisy) over quasi-random and local candidates, polished by L-BFGS. Not in the paper; shows what a good optimizer alone reaches.
+    /// noisy) over quasi-random and local candidates, polished by L-BFGS. Not in the paper;
+    /// shows what a good optimizer alone reaches.
     Strong,
     /// IBO: a mode under a metric, with the simulated decision maker.
     Interactive {
