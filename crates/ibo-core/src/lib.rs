@@ -41,7 +41,7 @@ pub use objective::{
 };
 pub use optimizer::{
     augmented_ei_factor, Direction, Observation, Optimizer, OptimizerConfig, PendingFantasy,
-    Recommendation, DEFAULT_UCB_LAMBDA, NOISY_FIT_RATIO,
+    Recommendation, DEFAULT_NOISY_ACQUISITION, DEFAULT_UCB_LAMBDA, NOISY_FIT_RATIO,
 };
 pub use rng::Rng;
 pub use space::{Parameter, Space};

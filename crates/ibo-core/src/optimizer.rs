@@ -197,7 +197,7 @@ impl OptimizerConfig {
             kernel: Kernel::Matern32,
             kernel_alternatives: vec![Kernel::Matern52],
             acquisition: Acquisition::default(),
-            noisy_acquisition: Some(Acquisition::Ucb { lambda: DEFAULT_UCB_LAMBDA }),
+            noisy_acquisition: Some(DEFAULT_NOISY_ACQUISITION),
             initial_points: 10,
             candidates: 1024,
             local_candidates: 256,
@@ -1087,6 +1087,9 @@ pub const NOISY_FIT_RATIO: f64 = 0.01;
 /// The weight of UCB where none is given: the default of the front ends' `lambda` and of
 /// [`OptimizerConfig::noisy_acquisition`].
 pub const DEFAULT_UCB_LAMBDA: f64 = 2.0;
+
+/// The default [`OptimizerConfig::noisy_acquisition`]: UCB with [`DEFAULT_UCB_LAMBDA`].
+pub const DEFAULT_NOISY_ACQUISITION: Acquisition = Acquisition::Ucb { lambda: DEFAULT_UCB_LAMBDA };
 
 /// Two points closer than this in every unit-cube coordinate are the same observation.
 pub const DUPLICATE_TOLERANCE: f64 = 1e-9;

@@ -239,10 +239,10 @@ impl PyInteractiveSession {
             }
         };
         let mode = mode.parse::<Mode>().map_err(errors::session)?;
-        let default_noisy = OptimizerConfig::new(optimizer.space.clone()).noisy_acquisition;
         if mode.is_interactive()
-            && optimizer.noisy_acquisition.is_some()
-            && optimizer.noisy_acquisition != default_noisy
+            && optimizer
+                .noisy_acquisition
+                .is_some_and(|noisy| noisy != ibo_core::DEFAULT_NOISY_ACQUISITION)
         {
             return Err(PyValueError::new_err(format!(
                 "the Optimizer's ucb_lambda weighs acquisition=\"auto\"'s UCB for noisy fits, \
